@@ -18,6 +18,8 @@ from .brackets import (
 from .checks import StructureReport, check_structure
 from .integrate import IntegrationError, integrate
 from .integrators.methods import METHODS, Method, get_method
+from .operators import Operator
+from .state import StateLayout
 from .system import MetriplecticSystem, Observable
 from .trajectory import Trajectory
 
@@ -32,6 +34,8 @@ __all__ = [
     "Method",
     "MetriplecticSystem",
     "Observable",
+    "Operator",
+    "StateLayout",
     "StructureReport",
     "Trajectory",
     "__version__",

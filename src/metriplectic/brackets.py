@@ -1,7 +1,10 @@
 r"""Builders for the common Poisson and metric tensors.
 
-Every builder returns a function ``(z, params) -> (n, n)`` that can be handed to
-:class:`metriplectic.MetriplecticSystem` as ``J`` or ``G``.
+Every builder returns a :class:`metriplectic.Operator` with both a matrix-free product
+``mv(z, v, params)`` (used by the vector field, the integrators and the probe checks; memory
+linear in the state) and a dense form ``(z, params) -> (n, n)`` for small systems. Calling the
+operator, ``op(z, params)``, gives the dense matrix, so a builder's result can still be used as
+the matrix function it is the special case of.
 
 * :func:`canonical_poisson`: :math:`J = \begin{pmatrix} 0 & 1 \\ -1 & 0\end{pmatrix}` on
   :math:`(q, p)`, optionally padded with Casimir (zero) rows for extra variables.
@@ -12,7 +15,9 @@ Every builder returns a function ``(z, params) -> (n, n)`` that can be handed to
 * :func:`metric_from_energy`: the seed paper's section-3 construction generalised to any energy,
   :math:`G = k\,(|\nabla H|^2 \mathbf 1 - \nabla H \nabla H^\top)`: symmetric, positive
   semi-definite for :math:`k \ge 0`, and :math:`G\nabla H = 0` by construction.
-* :func:`direct_sum`: block-diagonal tensors for uncoupled subsystems.
+* :func:`direct_sum`: block-diagonal tensors for uncoupled subsystems; a run of identical
+  blocks (``[(op, 3)] * K`` for :math:`\mathfrak{so}(3)^K`) is applied as one vmapped product, so
+  K = 10^4 blocks cost one traced block, not ten thousand.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._jax import enable_x64
+from .operators import Operator, as_operator
 
 enable_x64()
 
@@ -38,7 +44,7 @@ __all__ = [
     "so3_structure_constants",
 ]
 
-Tensor = Callable[[jax.Array, Any], jax.Array]
+Tensor = Operator
 
 
 def constant_tensor(matrix: Any) -> Tensor:
@@ -47,10 +53,13 @@ def constant_tensor(matrix: Any) -> Tensor:
     if m.ndim != 2 or m.shape[0] != m.shape[1]:
         raise ValueError(f"matrix: expected a square 2-D array; got shape {m.shape}")
 
-    def tensor(z: jax.Array, params: Any) -> jax.Array:
+    def dense(z: jax.Array, params: Any) -> jax.Array:
         return jnp.asarray(m)
 
-    return tensor
+    def mv(z: jax.Array, v: jax.Array, params: Any) -> jax.Array:
+        return jnp.asarray(m) @ v
+
+    return Operator(mv, dense, name="constant")
 
 
 def canonical_poisson(n_dof: int, n_extra: int = 0) -> Tensor:
@@ -67,7 +76,16 @@ def canonical_poisson(n_dof: int, n_extra: int = 0) -> Tensor:
     m = np.zeros((n, n))
     m[:n_dof, n_dof : 2 * n_dof] = np.eye(n_dof)
     m[n_dof : 2 * n_dof, :n_dof] = -np.eye(n_dof)
-    return constant_tensor(m)
+
+    def dense(z: jax.Array, params: Any) -> jax.Array:
+        return jnp.asarray(m)
+
+    def mv(z: jax.Array, v: jax.Array, params: Any) -> jax.Array:
+        # (J v)_q = v_p, (J v)_p = -v_q, zero on the Casimir slots
+        q, p, extra = v[:n_dof], v[n_dof : 2 * n_dof], v[2 * n_dof :]
+        return jnp.concatenate([p, -q, jnp.zeros_like(extra)])
+
+    return Operator(mv, dense, name="canonical")
 
 
 def so3_structure_constants() -> np.ndarray:
@@ -112,10 +130,13 @@ def lie_poisson(structure_constants: Any, sign: float = -1.0) -> Tensor:
         raise ValueError(f"sign: expected +1 or -1; got {sign!r}")
     cj = sign * c  # a NumPy constant: nothing is put on a device at build time
 
-    def tensor(z: jax.Array, params: Any) -> jax.Array:
+    def dense(z: jax.Array, params: Any) -> jax.Array:
         return jnp.einsum("ijk,k->ij", cj, z)
 
-    return tensor
+    def mv(z: jax.Array, v: jax.Array, params: Any) -> jax.Array:
+        return jnp.einsum("ijk,j,k->i", cj, v, z)
+
+    return Operator(mv, dense, name="lie-poisson")
 
 
 def metric_from_energy(
@@ -141,18 +162,45 @@ def metric_from_energy(
             return params[k]
         return jnp.asarray(k, dtype=jnp.float64)
 
-    def tensor(z: jax.Array, params: Any) -> jax.Array:
+    def dense(z: Any, params: Any) -> jax.Array:
+        g = _flat_leaves(jax.grad(H)(z, params))
+        return scale(z, params) * (jnp.dot(g, g) * jnp.eye(g.shape[0]) - jnp.outer(g, g))
+
+    def mv(z: Any, v: Any, params: Any) -> Any:
+        # k (|g|^2 v - g (g . v)): two inner products, no (n, n) array
         g = jax.grad(H)(z, params)
-        return scale(z, params) * (jnp.dot(g, g) * jnp.eye(z.shape[0]) - jnp.outer(g, g))
+        gg, gv = _tree_dot(g, g), _tree_dot(g, v)
+        c = scale(z, params)
+        return jax.tree_util.tree_map(lambda vi, gi: c * (gg * vi - gi * gv), v, g)
 
-    return tensor
+    return Operator(mv, dense, name="metric-from-energy")
 
 
-def direct_sum(blocks: Sequence[tuple[Tensor, int]]) -> Tensor:
+def _tree_dot(a: Any, b: Any) -> jax.Array:
+    """Euclidean inner product of two states with the same structure (arrays or dicts)."""
+    leaves = jax.tree_util.tree_leaves(jax.tree_util.tree_map(lambda x, y: jnp.sum(x * y), a, b))
+    return sum(leaves[1:], leaves[0])
+
+
+def _flat_leaves(tree: Any) -> jax.Array:
+    """A state's leaves raveled and concatenated (dict fields in sorted key order)."""
+    return jnp.concatenate([jnp.ravel(x) for x in jax.tree_util.tree_leaves(tree)])
+
+
+def _product_fn(op: Operator) -> Callable[[jax.Array, jax.Array, Any], jax.Array]:
+    """``(z, v, params) -> T(z) v`` for a flat block, through the matrix when there is no mv."""
+    if op.mv is not None:
+        return op.mv
+    return lambda z, v, params: op(z, params) @ v
+
+
+def direct_sum(blocks: Sequence[tuple[Any, int]]) -> Tensor:
     r"""Block-diagonal tensor :math:`T_1 \oplus T_2 \oplus \dots` for uncoupled subsystems.
 
-    ``blocks`` is a sequence of ``(tensor, size)``; block ``i`` sees only its own slice of the
-    state. Direct sums of Poisson tensors are Poisson, of semi-definite metrics semi-definite.
+    ``blocks`` is a sequence of ``(tensor, size)``, each tensor an :class:`Operator` or a matrix
+    function; block ``i`` sees only its own slice of the (flat) state. Direct sums of Poisson
+    tensors are Poisson, of semi-definite metrics semi-definite. Consecutive identical blocks
+    (the same object and size) are applied as one :func:`jax.vmap` over the reshaped slice.
     """
     blocks = list(blocks)
     if not blocks:
@@ -161,12 +209,44 @@ def direct_sum(blocks: Sequence[tuple[Tensor, int]]) -> Tensor:
         if not callable(fn) or int(size) != size or size < 1:
             raise ValueError(f"blocks: each entry must be (tensor function, positive size); got "
                              f"{(fn, size)!r}")
-    offsets = np.cumsum([0] + [int(s) for _, s in blocks])
+    # runs of identical blocks: (operator, size, count, offset)
+    runs: list[tuple[Operator, int, int, int]] = []
+    offset = 0
+    for fn, size in blocks:
+        size = int(size)
+        if runs and runs[-1][0] is fn and runs[-1][1] == size:
+            op, sz, count, start = runs[-1]
+            runs[-1] = (op, sz, count + 1, start)
+        else:
+            runs.append((fn, size, 1, offset))
+        offset += size
+    total = offset
+    ops = [(as_operator(fn, "block"), size, count, start) for fn, size, count, start in runs]
 
-    def tensor(z: jax.Array, params: Any) -> jax.Array:
-        if z.shape[0] != offsets[-1]:
-            raise ValueError(f"state: expected dimension {offsets[-1]}; got {z.shape[0]}")
-        mats = [fn(z[a:b], params) for (fn, _), a, b in zip(blocks, offsets[:-1], offsets[1:])]
+    def check(z: jax.Array) -> None:
+        if z.shape[0] != total:
+            raise ValueError(f"state: expected dimension {total}; got {z.shape[0]}")
+
+    def mv(z: jax.Array, v: jax.Array, params: Any) -> jax.Array:
+        check(z)
+        out = []
+        for op, size, count, start in ops:
+            stop = start + size * count
+            prod = _product_fn(op)
+            zb = z[start:stop].reshape(count, size)
+            vb = v[start:stop].reshape(count, size)
+            out.append(jax.vmap(prod, in_axes=(0, 0, None))(zb, vb, params).reshape(-1))
+        return jnp.concatenate(out)
+
+    all_dense = all(op.has_dense for op, *_ in ops)
+
+    def dense(z: jax.Array, params: Any) -> jax.Array:
+        check(z)
+        mats = []
+        for op, size, count, start in ops:
+            for b in range(count):
+                a = start + b * size
+                mats.append(op(z[a : a + size], params))
         return jax.scipy.linalg.block_diag(*mats)
 
-    return tensor
+    return Operator(mv, dense if all_dense else None, name="direct-sum")

@@ -328,6 +328,7 @@ def _trajectory(
         energy=np.asarray(H),
         entropy=np.asarray(S),
         names=system.names,
+        layout=system.layout,
         method=info.name,
         system=system.name,
         params={k: np.asarray(v).tolist() for k, v in system.params.items()},

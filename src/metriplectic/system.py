@@ -37,7 +37,6 @@ M. Materassi and P. J. Morrison, "Metriplectic formalism: friction and much more
 from __future__ import annotations
 
 import functools
-import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -47,6 +46,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._jax import enable_x64
+from .operators import Operator, as_operator
+from .state import StateLayout
 
 enable_x64()
 
@@ -57,16 +58,15 @@ Observable = Callable[[jax.Array, Any], jax.Array]
 
 
 def _batched(method: Callable) -> Callable:
-    """Let a method of one state ``(n,)`` accept ``(..., n)`` by vmapping over leading axes."""
+    """Let a method of one flat state ``(n,)`` accept ``(..., n)`` by vmapping over leading axes.
+
+    A structured state (an array of the declared shape, or a dict of fields) with any leading
+    ensemble axes is first mapped to flat coordinates by the system's layout.
+    """
 
     @functools.wraps(method)
     def wrapper(self: MetriplecticSystem, z: Any, *args: Any) -> jax.Array:
-        z = jnp.asarray(z, dtype=jnp.float64)
-        if z.ndim == 0 or z.shape[-1] != self.dim:
-            raise ValueError(
-                f"state: expected shape ({self.dim},) or (..., {self.dim}) for the components "
-                f"{list(self.names)}; got shape {tuple(z.shape)}"
-            )
+        z = self._flat(z)
         fn = functools.partial(method, self)
         for _ in range(z.ndim - 1):
             fn = jax.vmap(fn, in_axes=(0,) + (None,) * len(args))
@@ -77,12 +77,30 @@ def _batched(method: Callable) -> Callable:
 
 def _as_param_tree(params: Mapping[str, Any] | None) -> dict[str, jax.Array]:
     out: dict[str, jax.Array] = {}
+    if params is not None and not isinstance(params, Mapping):
+        raise ValueError(f"params: expected a dict of named numbers; got {type(params).__name__}")
     for key, value in dict(params or {}).items():
         if not isinstance(key, str) or not key.isidentifier():
             raise ValueError(f"params: keys must be identifiers; got {key!r}")
-        arr = jnp.asarray(value, dtype=jnp.float64)
-        out[key] = arr
+        try:
+            arr = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"params[{key!r}]: expected a number or an array of numbers; got "
+                             f"{value!r}") from None
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"params[{key!r}]: expected finite values; got {value!r}")
+        out[key] = jnp.asarray(arr)
     return out
+
+
+def _zeta(value: Any) -> jax.Array:
+    try:
+        z = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"zeta: expected a finite number; got {value!r}") from None
+    if z.shape != () or not np.isfinite(z):
+        raise ValueError(f"zeta: expected a finite number; got {value!r}")
+    return jnp.asarray(z)
 
 
 class MetriplecticSystem(eqx.Module):
@@ -91,11 +109,18 @@ class MetriplecticSystem(eqx.Module):
     Parameters
     ----------
     J, G:
-        Functions ``(z, params) -> (n, n)`` giving the Poisson and metric tensors.
+        The Poisson and metric tensors, each one of: a function ``(z, params) -> (n, n)`` (the
+        dense form), a :class:`metriplectic.Operator` (a matrix-free product
+        ``mv(z, v, params)``, optionally with a dense form), or ``None`` for a system with no
+        such part.
     H, S:
         Functions ``(z, params) -> ()`` giving the energy and the entropy.
-    names:
-        Component names, one per state variable; their number fixes the dimension ``n``.
+    names, shape, fields:
+        The state's structure, exactly one of them (see :mod:`metriplectic.state`): ``names``,
+        one name per component of a flat state (its number fixes ``n``); ``shape``, an array
+        state such as ``(N, d)`` particle velocities; ``fields``, a dict of named arrays.
+    dims:
+        Axis names of a shaped state (a tuple) or of each field (a dict), used in saved files.
     zeta:
         The constant of :math:`F = H + \zeta S`; :math:`\zeta G` must be positive semi-definite.
     params:
@@ -104,15 +129,23 @@ class MetriplecticSystem(eqx.Module):
     name, description:
         Labels used by the command line and the saved results.
 
+    H, S and the operator products see the structured state; the numeric methods below
+    (:meth:`H`, :meth:`vector_field`, :meth:`apply_J`, ...) take and return flat coordinates
+    ``(n,)`` or ensembles ``(..., n)``, and also accept the structured state, which they flatten
+    with :meth:`ravel`. :meth:`J` and :meth:`G` form the dense ``(n, n)`` matrix and exist only
+    when a dense form was given; nothing else forms an ``(n, n)`` array.
+
     The functions are static (compared by identity); the parameters and zeta are JAX arrays, so a
     system is a pytree that can be passed through :func:`jax.jit` and :func:`jax.vmap`.
     """
 
-    poisson_fn: Callable = eqx.field(static=True)
-    metric_fn: Callable = eqx.field(static=True)
+    poisson_fn: Any = eqx.field(static=True)
+    metric_fn: Any = eqx.field(static=True)
     energy_fn: Callable = eqx.field(static=True)
     entropy_fn: Callable = eqx.field(static=True)
-    names: tuple[str, ...] = eqx.field(static=True)
+    poisson_op: Operator | None = eqx.field(static=True)
+    metric_op: Operator | None = eqx.field(static=True)
+    layout: StateLayout = eqx.field(static=True)
     name: str = eqx.field(static=True)
     description: str = eqx.field(static=True)
     params: dict[str, jax.Array]
@@ -121,41 +154,83 @@ class MetriplecticSystem(eqx.Module):
     def __init__(
         self,
         *,
-        J: Callable,
-        G: Callable,
+        J: Any,
+        G: Any,
         H: Callable,
         S: Callable,
-        names: tuple[str, ...] | list[str],
+        names: tuple[str, ...] | list[str] | None = None,
+        shape: tuple[int, ...] | None = None,
+        fields: Mapping[str, Any] | None = None,
+        dims: Any = None,
         zeta: float = 1.0,
         params: Mapping[str, Any] | None = None,
         name: str = "system",
         description: str = "",
     ) -> None:
-        for label, fn in (("J", J), ("G", G), ("H", H), ("S", S)):
+        for label, fn in (("H", H), ("S", S)):
             if not callable(fn):
                 raise TypeError(f"{label}: expected a function (z, params) -> array; got {fn!r}")
-        names = tuple(names)
-        if not names or not all(isinstance(n, str) and n for n in names):
-            raise ValueError(f"names: expected a non-empty sequence of strings; got {names!r}")
-        if len(set(names)) != len(names):
-            raise ValueError(f"names: component names must be unique; got {list(names)}")
-        if isinstance(zeta, (int, float)) and not math.isfinite(zeta):
-            raise ValueError(f"zeta: expected a finite number; got {zeta!r}")
+        self.poisson_op = as_operator(J, "J")
+        self.metric_op = as_operator(G, "G")
         self.poisson_fn = J
         self.metric_fn = G
         self.energy_fn = H
         self.entropy_fn = S
-        self.names = names
+        self.layout = StateLayout.from_args(names=names, shape=shape, fields=fields, dims=dims)
         self.name = name
         self.description = description
         self.params = _as_param_tree(params)
-        self.zeta = jnp.asarray(zeta, dtype=jnp.float64)
+        self.zeta = _zeta(zeta)
 
     # ------------------------------------------------------------------ structure
     @property
     def dim(self) -> int:
-        """Dimension ``n`` of the state."""
-        return len(self.names)
+        """Dimension ``n`` of the state (its number of flat coordinates)."""
+        return self.layout.size
+
+    @property
+    def names(self) -> tuple[str, ...] | None:
+        """Component names of a flat named state; ``None`` for shaped and dict states."""
+        return self.layout.names
+
+    @property
+    def has_poisson(self) -> bool:
+        """Whether the system has a Poisson part (``J`` was not ``None``)."""
+        return self.poisson_op is not None
+
+    @property
+    def has_metric(self) -> bool:
+        """Whether the system has a metric part (``G`` was not ``None``)."""
+        return self.metric_op is not None
+
+    @property
+    def has_dense(self) -> bool:
+        """Whether both tensors can be formed as ``(n, n)`` matrices (absent parts count)."""
+        return all(op is None or op.has_dense for op in (self.poisson_op, self.metric_op))
+
+    def ravel(self, z: Any) -> jax.Array:
+        """Structured state(s) to flat coordinates ``(..., n)``."""
+        return self.layout.ravel(z)
+
+    def unravel(self, flat: Any) -> Any:
+        """Flat coordinates ``(..., n)`` to structured state(s)."""
+        return self.layout.unravel(flat)
+
+    def _flat(self, z: Any) -> jax.Array:
+        """Flat coordinates of ``z``: flat already, or structured (raveled)."""
+        if isinstance(z, Mapping) or self.layout.kind == "array" and (
+            tuple(jnp.shape(z))[-len(self.layout.shape):] == self.layout.shape
+        ):
+            return self.layout.ravel(z)
+        z = jnp.asarray(z, dtype=jnp.float64)
+        if z.ndim == 0 or z.shape[-1] != self.dim:
+            what = (f"for the components {list(self.names)}" if self.names is not None
+                    else f"(flat coordinates of {self.layout.describe()})")
+            raise ValueError(
+                f"state: expected shape ({self.dim},) or (..., {self.dim}) {what}; "
+                f"got shape {tuple(z.shape)}"
+            )
+        return z
 
     def replace(self, **params: Any) -> MetriplecticSystem:
         """A copy with some parameters changed; unknown keys are an error listing valid ones."""
@@ -175,19 +250,62 @@ class MetriplecticSystem(eqx.Module):
         return eqx.tree_at(lambda s: s.params, self, new)
 
     def check_state(self, z: Any, label: str = "state") -> np.ndarray:
-        """Validate a concrete state (or batch) and return it as a float64 NumPy array."""
-        arr = np.asarray(z, dtype=np.float64)
-        if arr.ndim == 0 or arr.shape[-1] != self.dim:
-            raise ValueError(
-                f"{label}: expected {self.dim} components {list(self.names)}; "
-                f"got shape {tuple(arr.shape)}"
-            )
+        """Validate a concrete state (or ensemble) and return flat float64 NumPy ``(..., n)``."""
+        if self.layout.kind == "names":
+            try:
+                arr = np.asarray(z, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(f"{label}: expected {self.dim} numbers for the components "
+                                 f"{list(self.names or ())}; got {z!r}") from None
+            if arr.ndim == 0 or arr.shape[-1] != self.dim:
+                raise ValueError(
+                    f"{label}: expected {self.dim} components {list(self.names or ())}; "
+                    f"got shape {tuple(arr.shape)}"
+                )
+        else:
+            arr = self.layout.to_flat_numpy(z, label)
         if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{label}: every component must be finite; got {arr.tolist()}")
+            bad = arr.tolist() if arr.size <= 12 else f"{int((~np.isfinite(arr)).sum())} values"
+            raise ValueError(f"{label}: every component must be finite; got {bad}")
         return arr
 
-    def _tensor(self, fn: Callable, label: str, z: jax.Array) -> jax.Array:
-        m = jnp.asarray(fn(z, self.params), dtype=jnp.float64)
+    def _structured(self, z: jax.Array) -> Any:
+        return z if self.layout.kind == "names" else self.layout.unravel(z)
+
+    def _product(self, op: Operator | None, z: jax.Array, v: jax.Array) -> jax.Array:
+        """:math:`T(z)v` in flat coordinates, through the matrix-free product when there is one."""
+        if op is None:
+            return jnp.zeros_like(v)
+        zs = self._structured(z)
+        if op.mv is not None:
+            out = op.mv(zs, self._structured(v), self.params)
+            out = out if self.layout.kind == "names" else self.layout.ravel(out)
+            out = jnp.asarray(out, dtype=jnp.float64)
+            if out.shape != v.shape:
+                raise ValueError(f"{op.name}: the product mv(z, v) must have the shape of the "
+                                 f"state; got {tuple(out.shape)} for {tuple(v.shape)}")
+            return out
+        return self._dense(op, op.name, z) @ v
+
+    def _apply(self, op: Operator | None, z: Any, v: Any) -> jax.Array:
+        z, v = jnp.broadcast_arrays(self._flat(z), self._flat(v))
+
+        def fn(a: jax.Array, b: jax.Array) -> jax.Array:
+            return self._product(op, a, b)
+
+        for _ in range(z.ndim - 1):
+            fn = jax.vmap(fn)
+        return fn(z, v)
+
+    def _dense(self, op: Operator | None, label: str, z: jax.Array) -> jax.Array:
+        if op is None:
+            return jnp.zeros((self.dim, self.dim))
+        if op.dense_fn is None:
+            raise ValueError(
+                f"{label}: the system's {label} is matrix-free (an Operator without a dense "
+                f"form); use apply_{label}, or give Operator(mv, dense=...) for small n"
+            )
+        m = jnp.asarray(op.dense_fn(self._structured(z), self.params), dtype=jnp.float64)
         if m.shape != (self.dim, self.dim):
             raise ValueError(
                 f"{label}(z): expected a square ({self.dim}, {self.dim}) matrix for a state of "
@@ -196,20 +314,34 @@ class MetriplecticSystem(eqx.Module):
         return m
 
     def _scalar(self, fn: Callable, label: str, z: jax.Array) -> jax.Array:
-        v = jnp.asarray(fn(z, self.params), dtype=jnp.float64)
+        v = jnp.asarray(fn(self._structured(z), self.params), dtype=jnp.float64)
         if v.shape != ():
             raise ValueError(f"{label}(z): expected a scalar; got shape {tuple(v.shape)}")
         return v
 
     @_batched
     def J(self, z: jax.Array) -> jax.Array:
-        """Poisson tensor :math:`J(z)`, shape ``(n, n)``."""
-        return self._tensor(self.poisson_fn, "J", z)
+        """Poisson tensor :math:`J(z)`, shape ``(n, n)`` (needs a dense form)."""
+        return self._dense(self.poisson_op, "J", z)
 
     @_batched
     def G(self, z: jax.Array) -> jax.Array:
-        """Metric tensor :math:`G(z)`, shape ``(n, n)``."""
-        return self._tensor(self.metric_fn, "G", z)
+        """Metric tensor :math:`G(z)`, shape ``(n, n)`` (needs a dense form)."""
+        return self._dense(self.metric_op, "G", z)
+
+    def apply_J(self, z: Any, v: Any) -> jax.Array:
+        r""":math:`J(z)v` without forming :math:`J` (when matrix-free), flat ``(..., n)``.
+
+        ``z`` and ``v`` may carry ensemble axes (broadcast against each other).
+        """
+        return self._apply(self.poisson_op, z, v)
+
+    def apply_G(self, z: Any, v: Any) -> jax.Array:
+        r""":math:`G(z)v` without forming :math:`G` (when matrix-free), flat ``(..., n)``.
+
+        ``z`` and ``v`` may carry ensemble axes (broadcast against each other).
+        """
+        return self._apply(self.metric_op, z, v)
 
     @_batched
     def H(self, z: jax.Array) -> jax.Array:
@@ -240,12 +372,12 @@ class MetriplecticSystem(eqx.Module):
     @_batched
     def hamiltonian_field(self, z: jax.Array) -> jax.Array:
         r"""Reversible part :math:`J\nabla H`."""
-        return self.J(z) @ self.grad_H(z)
+        return self.apply_J(z, self.grad_H(z))
 
     @_batched
     def dissipative_field(self, z: jax.Array) -> jax.Array:
         r"""Irreversible part :math:`\zeta G \nabla S`."""
-        return self.zeta * (self.G(z) @ self.grad_S(z))
+        return self.zeta * self.apply_G(z, self.grad_S(z))
 
     @_batched
     def vector_field(self, z: jax.Array) -> jax.Array:
@@ -253,24 +385,26 @@ class MetriplecticSystem(eqx.Module):
         return self.hamiltonian_field(z) + self.dissipative_field(z)
 
     def _grad_obs(self, A: Observable, z: jax.Array) -> jax.Array:
-        g = jax.grad(lambda x: jnp.asarray(A(x, self.params), dtype=jnp.float64))(z)
-        return g
+        def scalar(x: jax.Array) -> jax.Array:
+            return jnp.asarray(A(self._structured(x), self.params), dtype=jnp.float64)
+
+        return jax.grad(scalar)(z)
 
     @_batched
     def poisson_bracket(self, z: jax.Array, A: Observable, B: Observable) -> jax.Array:
         r""":math:`\{A, B\}(z) = \nabla A^\top J \nabla B` for observables ``A(z, params)``."""
-        return self._grad_obs(A, z) @ self.J(z) @ self._grad_obs(B, z)
+        return self._grad_obs(A, z) @ self.apply_J(z, self._grad_obs(B, z))
 
     @_batched
     def metric_bracket(self, z: jax.Array, A: Observable, B: Observable) -> jax.Array:
         r""":math:`(A, B)(z) = \nabla A^\top G \nabla B`."""
-        return self._grad_obs(A, z) @ self.G(z) @ self._grad_obs(B, z)
+        return self._grad_obs(A, z) @ self.apply_G(z, self._grad_obs(B, z))
 
     @_batched
     def metriplectic_bracket(self, z: jax.Array, A: Observable, B: Observable) -> jax.Array:
         r""":math:`\langle\langle A, B\rangle\rangle = \{A, B\} + (A, B)`."""
         gA, gB = self._grad_obs(A, z), self._grad_obs(B, z)
-        return gA @ (self.J(z) + self.G(z)) @ gB
+        return gA @ (self.apply_J(z, gB) + self.apply_G(z, gB))
 
     @_batched
     def time_derivative(self, z: jax.Array, A: Observable) -> jax.Array:
@@ -282,7 +416,7 @@ class MetriplecticSystem(eqx.Module):
         """
         gA = self._grad_obs(A, z)
         gF = self.grad_H(z) + self.zeta * self.grad_S(z)
-        return gA @ (self.J(z) + self.G(z)) @ gF
+        return gA @ (self.apply_J(z, gF) + self.apply_G(z, gF))
 
     def energy_observable(self) -> Observable:
         """H as an observable ``A(z, params)``."""
@@ -295,6 +429,6 @@ class MetriplecticSystem(eqx.Module):
     def __repr__(self) -> str:  # pragma: no cover - cosmetic
         params = {k: np.asarray(v).tolist() for k, v in self.params.items()}
         return (
-            f"MetriplecticSystem(name={self.name!r}, names={list(self.names)}, "
+            f"MetriplecticSystem(name={self.name!r}, state={self.layout.describe()}, "
             f"zeta={float(self.zeta)}, params={params})"
         )

@@ -5,7 +5,9 @@ A :class:`Trajectory` holds
 * ``t``: saved times, shape ``(T,)``;
 * ``z``: states, shape ``(T, n)`` for one initial condition or ``(B, T, n)`` for a batch;
 * ``energy``, ``entropy``: :math:`H(z(t))` and :math:`S(z(t))`, shape ``(T,)`` or ``(B, T)``;
-* ``names``: component names; ``method``; ``params`` (the system's parameters);
+* ``names``: component names of a flat named state (``None`` for shaped and dict states, whose
+  structure is in ``layout``: :meth:`Trajectory.field` gives one field with its own shape, and
+  the NetCDF file keeps each field with its own named axes); ``method``; ``params``;
 * ``stats``: solver statistics (steps, rejected steps, function evaluations, Newton iterations).
 
 It is saved as NetCDF through xarray (component names, parameters and method as attributes) or as
@@ -24,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from .io import atomic_path, atomic_write_text
+from .state import StateLayout
 
 __all__ = ["Trajectory"]
 
@@ -53,12 +56,33 @@ class Trajectory:
     z: np.ndarray
     energy: np.ndarray
     entropy: np.ndarray
-    names: tuple[str, ...]
+    names: tuple[str, ...] | None
     method: str
     system: str = "system"
     params: dict[str, Any] = field(default_factory=dict)
     stats: dict[str, Any] = field(default_factory=dict)
     extras: dict[str, np.ndarray] = field(default_factory=dict)
+    layout: StateLayout | None = None
+
+    def __post_init__(self) -> None:
+        if self.layout is None:
+            if self.names is None:
+                raise ValueError("names: a trajectory needs component names or a layout")
+            self.layout = StateLayout.from_args(names=self.names)
+        if self.names is None and self.layout.kind == "names":
+            self.names = self.layout.names
+
+    def field(self, name: str = "state") -> np.ndarray:
+        """One field of the saved states with its own shape, ``(..., T, *shape)``.
+
+        For an array state the field is ``"state"``; for a dict state, one of its names.
+        """
+        assert self.layout is not None
+        keys = [k for k, _ in self.layout.fields]
+        if name not in keys:
+            raise KeyError(f"field: unknown {name!r}; valid: {keys}")
+        out = self.layout.unravel_numpy(self.z)
+        return out if self.layout.kind != "fields" else out[name]
 
     @property
     def batched(self) -> bool:
@@ -72,6 +96,9 @@ class Trajectory:
 
     def component(self, name: str) -> np.ndarray:
         """Time series of one named component."""
+        if self.names is None:
+            raise KeyError(f"component: this state has no component names; use field() with "
+                           f"one of {[k for k, _ in self.layout.fields]}")
         if name not in self.names:
             raise KeyError(f"component: unknown {name!r}; valid: {list(self.names)}")
         return self.z[..., self.names.index(name)]
@@ -88,7 +115,7 @@ class Trajectory:
         out: dict[str, Any] = {
             "system": self.system,
             "method": self.method,
-            "state_names": list(self.names),
+            "state_names": None if self.names is None else list(self.names),
             "t": self.t,
             "state": self.z,
             "energy": self.energy,
@@ -105,16 +132,25 @@ class Trajectory:
         return json.dumps(self.to_dict())
 
     def to_dataset(self) -> Any:
-        """An :class:`xarray.Dataset` with dimensions (``ic``,) ``time``, ``component``."""
+        """An :class:`xarray.Dataset`: dims (``ic``,) ``time`` and ``component`` or field axes."""
         import xarray as xr
 
-        dims_state = ("ic", "time", "component") if self.batched else ("time", "component")
-        dims_scalar = dims_state[:-1]
+        assert self.layout is not None
+        dims_scalar = ("ic", "time") if self.batched else ("time",)
         data_vars: dict[str, Any] = {
-            "state": (dims_state, self.z),
             "energy": (dims_scalar, self.energy),
             "entropy": (dims_scalar, self.entropy),
         }
+        coords: dict[str, Any] = {"time": self.t}
+        if self.layout.kind == "names":
+            data_vars["state"] = (dims_scalar + ("component",), self.z)
+            coords["component"] = list(self.names or ())
+        else:
+            # each field with its own named axes, e.g. state(time, particle, component)
+            parts = self.layout.unravel_numpy(self.z)
+            parts = parts if self.layout.kind == "fields" else {"state": parts}
+            for (key, _), dims in zip(self.layout.fields, self.layout.dims):
+                data_vars[key] = (dims_scalar + dims, parts[key])
         for key, value in self.extras.items():
             value = np.asarray(value)
             if value.shape[: len(dims_scalar)] == self.energy.shape:
@@ -126,17 +162,19 @@ class Trajectory:
             "params_json": json.dumps(_jsonable(self.params)),
             "stats_json": json.dumps(_jsonable(self.stats)),
             "conventions": "dz/dt = J grad H + zeta G grad S, zeta G positive semi-definite",
+            "layout_json": json.dumps(_layout_to_json(self.layout)),
         }
         for key, value in self.params.items():
             arr = np.asarray(value, dtype=float)
             attrs[f"param_{key}"] = arr if arr.ndim else float(arr)
-        coords = {"time": self.t, "component": list(self.names)}
         return xr.Dataset(data_vars, coords=coords, attrs=attrs)
 
     def to_csv_text(self) -> str:
         """CSV with one row per saved time (and initial condition): t, components, H, S."""
         buf = io.StringIO()
         w = csv.writer(buf)
+        if self.names is None:
+            raise ValueError("out: CSV holds flat named states only; save a shaped state as .nc")
         header = (["ic"] if self.batched else []) + ["t", *self.names, "energy", "entropy"]
         w.writerow(header)
         zs = self.z if self.batched else self.z[None]
@@ -171,14 +209,46 @@ class Trajectory:
 
         with xr.open_dataset(path, engine="h5netcdf") as ds:
             ds = ds.load()
+        layout = _layout_from_json(json.loads(ds.attrs.get("layout_json", "null")), ds)
+        batched = "ic" in ds["energy"].dims
+        if layout.kind == "names":
+            z = np.asarray(ds["state"].values, dtype=float)
+        else:
+            parts = {k: np.asarray(ds[k].values, dtype=float) for k, _ in layout.fields}
+            lead = 2 if batched else 1
+            z = np.concatenate([p.reshape(p.shape[:lead] + (-1,)) for p in parts.values()],
+                               axis=-1)
         return cls(
             t=np.asarray(ds["time"].values, dtype=float),
-            z=np.asarray(ds["state"].values, dtype=float),
+            z=z,
             energy=np.asarray(ds["energy"].values, dtype=float),
             entropy=np.asarray(ds["entropy"].values, dtype=float),
-            names=tuple(str(c) for c in ds["component"].values),
+            names=layout.names,
             method=str(ds.attrs["method"]),
             system=str(ds.attrs.get("system", "system")),
             params=json.loads(ds.attrs.get("params_json", "{}")),
             stats=json.loads(ds.attrs.get("stats_json", "{}")),
+            layout=layout,
         )
+
+
+def _layout_to_json(layout: StateLayout) -> dict[str, Any]:
+    return {
+        "kind": layout.kind,
+        "names": None if layout.names is None else list(layout.names),
+        "fields": [[k, list(s)] for k, s in layout.fields],
+        "dims": [list(d) for d in layout.dims],
+    }
+
+
+def _layout_from_json(data: Any, ds: Any) -> StateLayout:
+    if data is None:  # files written before layouts existed: a flat named state
+        return StateLayout.from_args(names=[str(c) for c in ds["component"].values])
+    if data["kind"] == "names":
+        return StateLayout.from_args(names=data["names"])
+    if data["kind"] == "array":
+        return StateLayout.from_args(shape=data["fields"][0][1], dims=data["dims"][0])
+    return StateLayout.from_args(
+        fields={k: tuple(s) for k, s in data["fields"]},
+        dims={k: tuple(d) for (k, _), d in zip(data["fields"], data["dims"])},
+    )
