@@ -8,8 +8,8 @@ import math
 import sys
 from typing import Any, NoReturn
 
-__all__ = ["ArgumentParser", "UsageError", "emit_json", "finite_float", "positive_float",
-           "positive_int"]
+__all__ = ["ArgumentParser", "UsageError", "check_out_dir", "check_out_file", "emit_json",
+           "finite_float", "positive_float", "positive_int"]
 
 
 class UsageError(Exception):
@@ -56,3 +56,28 @@ def emit_json(obj: Any) -> None:
     from ..trajectory import _jsonable
 
     sys.stdout.write(json.dumps(_jsonable(obj)) + "\n")
+
+
+def check_out_file(path: str | None, option: str = "--out",
+                   suffixes: tuple[str, ...] | None = (".nc",)) -> None:
+    """Refuse an unusable output file before a long run starts (one line, exit code 2)."""
+    if path is None:
+        return
+    from ..io import OutputPathError, check_output_file
+
+    try:
+        check_output_file(path, option, suffixes)
+    except OutputPathError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def check_out_dir(path: str | None, option: str = "--out") -> None:
+    """Refuse an unusable output directory before a long run starts (one line, exit code 2)."""
+    if path is None:
+        return
+    from ..io import OutputPathError, check_output_dir
+
+    try:
+        check_output_dir(path, option)
+    except OutputPathError as exc:
+        raise UsageError(str(exc)) from None

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ._common import positive_int
+from ._common import check_out_dir, positive_int
 
 
 def add_parser(sub: Any) -> None:
@@ -55,12 +55,8 @@ def run(args: argparse.Namespace) -> int:
 
     from ..reproduce import reproduce
 
+    check_out_dir(args.out)  # fail on an empty or unusable --out before any work
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        from ._common import UsageError
-
-        raise UsageError(f"--out: {out} exists and is not a directory")
-    out.mkdir(parents=True, exist_ok=True)  # fail on an unusable --out before any work
     console = Console(stderr=True)
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
                   console=console, transient=False) as bar:

@@ -8,7 +8,14 @@ from typing import Any
 
 import numpy as np
 
-from ._common import UsageError, emit_json, finite_float, positive_float, positive_int
+from ._common import (
+    UsageError,
+    check_out_file,
+    emit_json,
+    finite_float,
+    positive_float,
+    positive_int,
+)
 
 
 def add_parser(sub: Any) -> None:
@@ -71,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
     from ..integrators.methods import get_method
     from ..zoo import get_example
 
+    check_out_file(args.out, suffixes=(".nc", ".csv"))  # before any work, naming --out
     try:
         ex = get_example(args.name)
     except KeyError as exc:
@@ -110,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
         system, z0 = ex.build(**overrides)
         traj = integrate(system, z0, t_end, method=method, dt=dt, rtol=rtol,
                          atol=atol, n_save=args.n_save)
-    if args.out:
+    if args.out is not None:
         try:
             traj.save(args.out)
         except ValueError as exc:
@@ -123,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
             out["inertia"] = list(map(float, overrides.get("inertia", ex.defaults["inertia"])))
             out["gain"] = float(overrides.get("gain", ex.defaults["gain"]))
         emit_json(out)
-    elif not args.out:
+    elif args.out is None:
         _summary(traj)
     return 0
 
