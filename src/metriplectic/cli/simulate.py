@@ -39,7 +39,11 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="change a parameter of the example (repeatable); vectors as a,b,c")
     p.add_argument("--json", action="store_true", help="print the trajectory as JSON on stdout")
-    p.add_argument("--out", help="save to FILE.nc (NetCDF) or FILE.csv")
+    p.add_argument("--out", help="save to FILE.nc (NetCDF, checkpointed as the run goes) or "
+                   "FILE.csv")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the incomplete FILE.nc of an interrupted run of the same "
+                   "command")
     rb = p.add_argument_group("rigid-body options")
     rb.add_argument("--inertia", type=positive_float, nargs=3, metavar=("I1", "I2", "I3"))
     rb.add_argument("--gain", type=finite_float, help="servo gain 2kC'(L^2) (default 0.1)")
@@ -96,6 +100,7 @@ def run(args: argparse.Namespace) -> int:
                 overrides[key] = getattr(args, key)
         if args.chi0 is not None and args.coordinates != "euler":
             raise UsageError("--chi0: only with --coordinates euler")
+    saved = False
     method = args.method or ex.method
     info = get_method(method)
     dt = args.dt
@@ -116,9 +121,20 @@ def run(args: argparse.Namespace) -> int:
                                    atol=atol, n_save=args.n_save)
     else:
         system, z0 = ex.build(**overrides)
-        traj = integrate(system, z0, t_end, method=method, dt=dt, rtol=rtol,
-                         atol=atol, n_save=args.n_save)
-    if args.out is not None:
+        if args.out is not None and args.out.lower().endswith(".nc"):
+            # checkpointed as it goes: a killed run leaves a valid file marked incomplete
+            from ..checkpoint import integrate_checkpointed
+
+            traj = integrate_checkpointed(system, z0, t_end, out=args.out, resume=args.resume,
+                                          method=method, dt=dt, rtol=rtol, atol=atol,
+                                          n_save=args.n_save)
+            saved = True
+        else:
+            traj = integrate(system, z0, t_end, method=method, dt=dt, rtol=rtol,
+                             atol=atol, n_save=args.n_save)
+    if args.resume and not saved:
+        raise UsageError("--resume: needs --out FILE.nc (the checkpoint to continue)")
+    if args.out is not None and not saved:
         try:
             traj.save(args.out)
         except ValueError as exc:

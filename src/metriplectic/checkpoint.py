@@ -1,0 +1,244 @@
+r"""Long runs that survive being killed: segmented integration with atomic checkpoints.
+
+:func:`integrate_checkpointed` integrates :math:`[t_0, t_\mathrm{end}]` in segments of the
+saving grid (``n_save + 1`` equally spaced times), each one call of
+:func:`metriplectic.integrate` from the last state of the one before, and after every segment
+rewrites the output file atomically (:mod:`metriplectic.io`) with everything computed so far and
+the attribute ``complete = 0``; the last write sets ``complete = 1``. Killed at any moment, even
+by SIGKILL, the run leaves either no file or a valid NetCDF file marked incomplete, never a
+corrupt one.
+
+With ``resume=True`` an incomplete file written by the *same* run (the same system, parameters,
+initial state, method, step, tolerances, end time and saving; recorded as JSON in the attribute
+``run_json``) is continued from its last saved state. The segments of the resumed run are the
+segments of an uninterrupted one, and each depends only on its initial state, so for the
+fixed-step discrete-gradient scheme the result is identical bit for bit; an adaptive method
+restarts its step-size controller at the checkpoint, as an uninterrupted segmented run does at
+every segment, so it too gives the same numbers as an uninterrupted run with ``out``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["CheckpointError", "integrate_checkpointed", "read_checkpoint"]
+
+#: Saved intervals per segment when not given: a checkpoint about every 1/16 of the run.
+_SEGMENTS = 16
+#: Counters that add up over segments; the others take the largest value or the last one.
+_SUMMED = ("steps", "accepted_steps", "rejected_steps", "rhs_evaluations", "newton_iterations",
+           "jacobian_evaluations", "newton_stagnated_steps")
+_MAXED = ("newton_iterations_max", "newton_residual_max")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be resumed (written by another run, or unreadable)."""
+
+
+def _digest(z0: np.ndarray) -> str:
+    return hashlib.sha256(np.ascontiguousarray(z0, dtype=np.float64).tobytes()).hexdigest()[:32]
+
+
+def _run_record(system: Any, z0: np.ndarray, t0: float, t_end: float, method: str,
+                kwargs: dict[str, Any]) -> dict[str, Any]:
+    params = {k: np.asarray(v).tolist() for k, v in system.params.items()}
+    return {
+        "system": system.name,
+        "params": params,
+        "zeta": float(system.zeta),
+        "z0_sha256": _digest(z0),
+        "z0_shape": list(z0.shape),
+        "t0": t0,
+        "t_end": t_end,
+        "method": method,
+        **{k: v for k, v in kwargs.items() if v is not None},
+    }
+
+
+def read_checkpoint(path: str | Path) -> tuple[Any, dict[str, Any], bool]:
+    """``(trajectory, run record, complete)`` of a file of :func:`integrate_checkpointed`."""
+    import xarray as xr
+
+    from .trajectory import Trajectory
+
+    try:
+        traj = Trajectory.load(path)
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            attrs = dict(ds.attrs)
+    except (OSError, ValueError, KeyError) as exc:
+        raise CheckpointError(f"--resume: cannot read {str(path)!r} as a checkpoint ({exc})") \
+            from None
+    if "run_json" not in attrs:
+        raise CheckpointError(f"--resume: {str(path)!r} holds no checkpoint record (run_json)")
+    return traj, json.loads(attrs["run_json"]), bool(int(attrs.get("complete", 0)))
+
+
+def _merge_stats(parts: list[dict[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = dict(parts[-1])
+    for key in _SUMMED:
+        values = [p.get(key) for p in parts]
+        if values and all(v is not None for v in values):
+            out[key] = np.sum([np.asarray(v) for v in values], axis=0).tolist()
+    for key in _MAXED:
+        values = [p.get(key) for p in parts if p.get(key) is not None]
+        if values:
+            out[key] = np.max([np.asarray(v) for v in values], axis=0).tolist()
+    if all("newton_iterations" in p and "steps" in p for p in parts):
+        steps = np.sum([np.asarray(p["steps"]) for p in parts])
+        traj_count = parts[-1].get("trajectories", 1)
+        out["newton_iterations_mean"] = float(out["newton_iterations"]) / float(
+            steps * traj_count)
+    out["segments"] = len(parts)
+    return out
+
+
+def integrate_checkpointed(
+    system: Any,
+    z0: Any,
+    t_end: float,
+    *,
+    out: str | Path,
+    resume: bool = False,
+    t0: float = 0.0,
+    method: str = "dopri8",
+    dt: float | None = None,
+    rtol: float | None = None,
+    atol: float | None = None,
+    n_save: int | None = None,
+    segment_saves: int | None = None,
+    on_segment: Callable[[int, int], None] | None = None,
+    integrate_fn: Callable[..., Any] | None = None,
+) -> Any:
+    r"""Integrate like :func:`metriplectic.integrate`, checkpointing to ``out`` (``.nc``).
+
+    Parameters beyond those of :func:`~metriplectic.integrate`: ``out``, the NetCDF file;
+    ``resume``, continue an incomplete ``out`` written by the same run; ``segment_saves``,
+    saved intervals per segment (default: ``n_save/16``, at least 1); ``on_segment(done,
+    total)``, a progress callback; ``integrate_fn``, the integrator called per segment
+    (default :func:`metriplectic.integrate`; it must accept the same arguments).
+
+    Returns the whole trajectory, as :func:`~metriplectic.integrate` would, with
+    ``stats["segments"]`` and, after a resume, ``stats["resumed_from_t"]``.
+    """
+    from .integrate import DEFAULT_N_SAVE, integrate
+    from .integrators.methods import get_method
+    from .io import atomic_path
+
+    integrate_fn = integrate_fn or integrate
+    path = Path(out)
+    if path.suffix.lower() != ".nc":
+        raise ValueError(f"out: checkpoints are NetCDF files (.nc); got {str(path)!r}")
+    info = get_method(method)
+    z0 = system.check_state(z0, "z0")
+    t0, t_end = float(t0), float(t_end)
+    if info.family == "discrete-gradient":
+        if dt is None:
+            raise ValueError("dt: the discrete-gradient scheme uses a fixed step; give dt")
+        n_steps = round((t_end - t0) / dt)
+        if n_save is None:
+            n_save = max(d for d in range(1, min(n_steps, DEFAULT_N_SAVE) + 1)
+                         if n_steps % d == 0)
+    n_save = DEFAULT_N_SAVE if n_save is None else int(n_save)
+    if segment_saves is None:
+        segment_saves = max(1, math.ceil(n_save / _SEGMENTS))
+    record = _run_record(system, z0, t0, t_end, info.name,
+                         {"dt": dt, "rtol": rtol, "atol": atol, "n_save": n_save,
+                          "segment_saves": int(segment_saves)})
+    ts_full = np.linspace(t0, t_end, n_save + 1)
+    ts_full[-1] = t_end
+    bounds = list(range(0, n_save, int(segment_saves))) + [n_save]
+
+    _remove_stale_temporaries(path)
+    pieces: list[Any] = []
+    stats_parts: list[dict[str, Any]] = []
+    start_index = 0
+    state = z0
+    resumed_from = None
+    if resume and path.exists():
+        old, old_record, complete = read_checkpoint(path)
+        if old_record != record:
+            differ = sorted(k for k in set(old_record) | set(record)
+                            if old_record.get(k) != record.get(k))
+            raise CheckpointError(
+                f"--resume: {str(path)!r} was written by a different run (differs in: "
+                f"{', '.join(differ)}); repeat that run's options or remove the file"
+            )
+        if complete:
+            return old
+        done_rows = old.t.shape[0] - 1
+        if done_rows not in bounds:
+            raise CheckpointError(f"--resume: {str(path)!r} ends between segments")
+        start_index = bounds.index(done_rows)
+        pieces.append(old)
+        stats_parts.extend(old.stats.get("segment_stats", []))
+        state = old.z[..., -1, :]
+        resumed_from = float(old.t[-1])
+
+    def write(complete: bool) -> Any:
+        traj = _concatenate(pieces, ts_full[: _rows(pieces)], stats_parts)
+        if resumed_from is not None:
+            traj.stats["resumed_from_t"] = resumed_from
+        traj.stats["segment_stats"] = stats_parts
+        attrs = {"run_json": json.dumps(record), "complete": int(complete)}
+        ds = traj.to_dataset()
+        ds.attrs.update(attrs)
+        with atomic_path(path) as tmp:
+            ds.to_netcdf(tmp, engine="h5netcdf")
+        return traj
+
+    total = len(bounds) - 1
+    for k in range(start_index, total):
+        a, b = bounds[k], bounds[k + 1]
+        seg = integrate_fn(system, state, float(ts_full[b]), t0=float(ts_full[a]),
+                           method=info.name, dt=dt, rtol=rtol, atol=atol, n_save=b - a)
+        # the segment's first row repeats the last row of the one before
+        pieces.append(seg if not pieces else _drop_first(seg))
+        stats_parts.append({k2: v for k2, v in seg.stats.items() if k2 != "segment_stats"})
+        state = seg.z[..., -1, :]
+        traj = write(complete=(k == total - 1))
+        if on_segment is not None:
+            on_segment(k + 1, total)
+    if start_index >= total:  # nothing left (a checkpoint at the very end)
+        traj = write(complete=True)
+    traj.stats.pop("segment_stats", None)
+    return traj
+
+
+def _remove_stale_temporaries(path: Path) -> None:
+    """Temporaries of this file left by a killed writer (``.NAME.*.part``, see io.atomic_path)."""
+    parent = path.parent if str(path.parent) else Path(".")
+    if parent.is_dir():
+        for stale in parent.glob(f".{path.name}.*.part"):
+            stale.unlink(missing_ok=True)
+
+
+def _rows(pieces: list[Any]) -> int:
+    return sum(p.t.shape[0] for p in pieces)
+
+
+def _drop_first(traj: Any) -> Any:
+    from dataclasses import replace
+
+    return replace(traj, t=traj.t[1:], z=traj.z[..., 1:, :], energy=traj.energy[..., 1:],
+                   entropy=traj.entropy[..., 1:])
+
+
+def _concatenate(pieces: list[Any], ts: np.ndarray, stats_parts: list[dict[str, Any]]) -> Any:
+    from dataclasses import replace
+
+    first = pieces[0]
+    return replace(
+        first,
+        t=ts,
+        z=np.concatenate([p.z for p in pieces], axis=-2),
+        energy=np.concatenate([p.energy for p in pieces], axis=-1),
+        entropy=np.concatenate([p.entropy for p in pieces], axis=-1),
+        stats=_merge_stats(stats_parts),
+    )
