@@ -80,3 +80,30 @@ def test_non_numeric_state_names_the_argument():
         s.check_state(["x", "y"], "z0")
     with pytest.raises(ValueError, match=r"z0: every component must be finite"):
         s.check_state([np.nan, 1.0], "z0")
+
+
+@pytest.mark.parametrize(
+    ("args", "culprit"),
+    [
+        (["simulate", "rigid-body", "--inertia", "1e-320", "5", "1", "--t-end", "1"], "inertia"),
+        (["simulate", "friction-oscillator", "--set", "m=1e-320", "--t-end", "1"], "m"),
+        (["simulate", "friction-oscillator", "--set", "q0=1e308", "--set", "p0=1e308"], "z0"),
+        (["simulate", "rigid-body", "--gain", "1e308", "--t-end", "1"], "k"),
+        (["equilibria", "rigid-body", "--L-norm", "1e200"], "L_norm"),
+        (["equilibria", "rigid-body", "--inertia", "1e-300", "5", "1"], "inertia"),
+    ],
+)
+def test_overflow_blames_the_input_it_came_from(args, culprit, capsys):
+    err = _one_line_exit_2(args, capsys)
+    message = err.split("error: ", 1)[1]
+    assert message.startswith(f"{culprit}: "), err
+    assert "Array must not contain" not in err
+
+
+def test_non_numeric_times_name_the_argument():
+    from metriplectic.zoo.rigid_body import rigid_body
+
+    with pytest.raises(ValueError, match=r"t_end: expected a finite number; got 'abc'"):
+        m.integrate(rigid_body(), [0.1, 1.0, 0.1], "abc")
+    with pytest.raises(ValueError, match=r"t0: expected a finite number"):
+        m.integrate(rigid_body(), [0.1, 1.0, 0.1], 1.0, t0=float("nan"))

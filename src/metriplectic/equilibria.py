@@ -92,6 +92,11 @@ def rigid_body_equilibria(inertia: Any, gain: float, L_norm: float) -> list[dict
             L = np.zeros(3)
             L[i] = sign * R
             Jm = np.asarray(jac(jnp.asarray(L)))
+            if not np.all(np.isfinite(Jm)):
+                from .validation import raise_non_finite
+
+                raise_non_finite("the linearisation at L = +-L_norm e_i",
+                                 {"L_norm": R, "inertia": inertia, "gain": g}, blame="L_norm")
             vals, vecs = np.linalg.eig(Jm)
             # the neutral direction is the family L = r e_i: the eigenvector closest to e_i
             along = np.abs(vecs[i, :]) / np.linalg.norm(vecs, axis=0)

@@ -27,6 +27,7 @@ from ._jax import enable_x64
 from .integrators.methods import Method, get_method
 from .system import MetriplecticSystem
 from .trajectory import Trajectory
+from .validation import finite_float
 
 enable_x64()
 
@@ -187,15 +188,17 @@ def integrate(
     z0 = system.check_state(z0, "z0")
     if z0.ndim > 2:
         raise ValueError(f"z0: expected shape ({system.dim},) or (B, {system.dim}); got {z0.shape}")
-    t0 = float(t0)
-    t_end = float(t_end)
-    if not (math.isfinite(t0) and math.isfinite(t_end)) or t_end <= t0:
+    t0 = finite_float("t0", t0)
+    t_end = finite_float("t_end", t_end)
+    if t_end <= t0:
         raise ValueError(f"t_end: expected a finite time greater than t0={t0}; got {t_end}")
     if n_save is not None and (int(n_save) != n_save or n_save < 1):
         raise ValueError(f"n_save: expected a positive integer; got {n_save!r}")
     if dt is not None:
         dt = _positive_finite("dt", dt)
     _check_initial_values(system, z0)
+    if info.family != "discrete-gradient" and not info.implicit and adaptive is not False:
+        _check_explicit_rate(system, z0, t0, t_end, int(max_steps))
 
     if info.family == "discrete-gradient":
         if event is not None:
@@ -215,15 +218,39 @@ def integrate(
 
 
 def _check_initial_values(system: MetriplecticSystem, z0: np.ndarray) -> None:
-    """H, S and the field must be finite at the start (an overflowing state is bad input)."""
+    """H, S and the field must be finite at the start; if not, name the inputs behind it."""
+    from .validation import raise_non_finite
+
     H, S = _energy_entropy(system, jnp.asarray(z0))
     f = system.vector_field(jnp.asarray(z0))
+    inputs = {"z0": z0, **{k: np.asarray(v) for k, v in system.params.items()}}
     for label, value in (("H(z0)", H), ("S(z0)", S), ("the vector field at z0", f)):
         if not np.all(np.isfinite(np.asarray(value))):
-            raise ValueError(
-                f"z0: {label} is not finite for z0 = {np.asarray(z0).tolist()}; choose a state "
-                "where the energy, the entropy and the field are finite"
-            )
+            raise_non_finite(label, inputs, blame="z0",
+                             advice="choose inputs where the energy, the entropy and the field "
+                             "are finite")
+
+
+def _check_explicit_rate(system: MetriplecticSystem, z0: np.ndarray, t0: float, t_end: float,
+                         max_steps: int) -> None:
+    r"""Refuse a run an explicit method cannot finish: :math:`|f(z_0)|/|z_0|\,(t_1 - t_0)`
+    steps (at least) beyond ``max_steps``, and name the inputs of extreme magnitude."""
+    from .validation import extreme_inputs
+
+    f = np.asarray(system.vector_field(jnp.asarray(z0)))
+    scale = max(float(np.max(np.abs(z0))), np.finfo(float).tiny)
+    rate = float(np.max(np.abs(f))) / scale
+    needed = rate * (t_end - t0)
+    if not math.isfinite(needed) or needed > 10.0 * max_steps:
+        inputs = {"z0": z0, **{k: np.asarray(v) for k, v in system.params.items()}}
+        extreme = extreme_inputs(inputs)
+        who = (f"{', '.join(extreme)} (extreme magnitude)" if extreme else "the inputs")
+        raise ValueError(
+            f"{extreme[0] if extreme else 't_end'}: the field at z0 moves the state at a rate "
+            f"|f|/|z| = {rate:.3g} per unit time, so t_end - t0 = {t_end - t0:g} needs about "
+            f"{needed:.3g} explicit steps, more than max_steps = {max_steps}; check {who}, "
+            "or use an implicit method (kvaerno5, discrete-gradient)"
+        )
 
 
 def _integrate_diffrax(
