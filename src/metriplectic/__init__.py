@@ -16,6 +16,7 @@ from .brackets import (
     so3_structure_constants,
 )
 from .checks import StructureReport, check_structure
+from .control import ControlResult, simulate_control
 from .integrate import IntegrationError, integrate
 from .integrators.methods import METHODS, Method, get_method
 from .system import MetriplecticSystem, Observable
@@ -28,6 +29,7 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree wi
 
 __all__ = [
     "METHODS",
+    "ControlResult",
     "IntegrationError",
     "Method",
     "MetriplecticSystem",
@@ -44,5 +46,6 @@ __all__ = [
     "lie_poisson",
     "metric_from_energy",
     "se3_structure_constants",
+    "simulate_control",
     "so3_structure_constants",
 ]
