@@ -186,6 +186,21 @@ def test_surface_eigenvalues_match_the_equilibria_module():
     assert abs(got["rate"] - 0.5 * sum(d)) < 1e-15
 
 
+def test_attracting_axis_under_model_error_and_damper_equivalence():
+    # rate = g R^2/(2 J_1) (2/J_1 - 1/J_2 - 1/J_3): axis 1 attracts while 2/J_1 < 1/5 + 1
+    R = 1.0
+    for J1, attracting in ((1.6, False), (1.75, True), (4.0, True)):
+        est = np.array([J1, 5.0, 1.0])
+        rate = linearise(I, 0.1, 0, R, inertia_estimate=est)["rate"]
+        formula = 0.1 * R**2 / (2 * J1) * (2 / J1 - 1 / 5.0 - 1 / 1.0)
+        assert abs(rate - formula) < 1e-15 and (rate < 0) == attracting
+    # near the axis the damper is the servo with c = g R^2 / I_hat_1
+    est = np.array([9.0, 6.0, 1.2])
+    servo = linearise(I, 0.3, 0, R, inertia_estimate=est)
+    damper = linearise(I, 0.3 * R**2 / est[0], 0, R, inertia_estimate=est, controller="damper")
+    np.testing.assert_allclose(damper["M"], servo["M"], rtol=1e-14, atol=1e-17)
+
+
 def test_linearised_rate_and_time_to_one_degree_match_the_simulation():
     g = 1.0
     res = simulate_control(I, g, _start(1.5), t_end=60, n_save=1200)
@@ -202,23 +217,26 @@ def test_linearised_rate_and_time_to_one_degree_match_the_simulation():
 
 
 def test_hold_time_limit_agrees_with_the_linearised_prediction():
-    g, L0 = 1.0, _start(2.0)
+    g, L0 = 1.0, _start(0.5)
     E0 = 0.5 * np.sum(L0**2 / I)
     R = math.sqrt(2 * I[0] * E0)
     h_star = max_stable_hold(I, g, 0, R)
     assert hold_spectral_radius(I, g, 0, R, 0.99 * h_star) < 1 < hold_spectral_radius(
         I, g, 0, R, 1.01 * h_star)
-    below = simulate_control(I, g, L0, hold=0.85 * h_star, t_end=40 * 0.85 * h_star, n_save=40)
-    above = simulate_control(I, g, L0, hold=1.15 * h_star, t_end=40 * 1.15 * h_star, n_save=40)
-    assert below.angle[-1] < 0.1 * below.angle[0]
-    assert above.summary["diverged"] or above.angle[-1] > 2 * above.angle[0]
-    # the per-period contraction, fitted on D = 2 I_1 E - L^2, is the spectral radius'
+
+    def Q(run):  # the free body's invariant 2 I_1 E - L^2 per L_1^2: transverse size, no nutation
+        return (2 * I[0] * run.energy - np.sum(run.L**2, axis=1)) / run.L[:, 0] ** 2
+
+    below = simulate_control(I, g, L0, hold=0.95 * h_star, t_end=40 * 0.95 * h_star, n_save=40)
+    above = simulate_control(I, g, L0, hold=1.05 * h_star, t_end=40 * 1.05 * h_star, n_save=40)
+    assert Q(below)[-1] < 0.1 * Q(below)[0]
+    assert above.summary["diverged"] or Q(above)[-1] > 10 * Q(above)[0]
+    # the per-period contraction of Q is the square of the spectral radius
     h = 0.7 * h_star
     rho = hold_spectral_radius(I, g, 0, R, h)
     run = simulate_control(I, g, L0, hold=h, t_end=30 * h, n_save=30)
-    D = 2 * I[0] * run.energy - np.sum(run.L**2, axis=1)
-    per_period = np.polyfit(np.arange(len(D))[10:], np.log(D[10:]), 1)[0] / 2
-    assert abs(per_period / math.log(rho) - 1) < 0.1
+    per_period = np.polyfit(np.arange(31)[5:], np.log(Q(run)[5:]), 1)[0] / 2
+    assert abs(per_period / math.log(rho) - 1) < 0.05
 
 
 def test_zero_order_hold_energy_drift_is_first_order_in_the_period():

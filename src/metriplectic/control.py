@@ -61,6 +61,7 @@ __all__ = [
     "linearise",
     "match_damper",
     "max_stable_hold",
+    "noise_floor",
     "plot_run",
     "saturate",
     "servo_torque",
@@ -380,7 +381,17 @@ def _summarise(ts, Ls, taus, omegas, energy, angle, axis_idx, inertia, I_hat, ga
     final_rate = float(np.linalg.norm(omegas[-1]))
     Lnorm = np.linalg.norm(Ls, axis=-1)
     tau_norm = np.linalg.norm(taus, axis=-1)
-    scale = np.linalg.norm(taus, axis=-1) * np.linalg.norm(omegas, axis=-1)
+    # the power's rounding scale: the size of the terms that cancel inside the torque law
+    # (g |w_hat|^2 |L| for the servo, c |w_hat| for the damper), times the saturation factor,
+    # times |omega|; |tau| |omega| would call the round-off of a vanishing torque large
+    wh = Ls / np.asarray(I_hat)
+    whn = np.linalg.norm(wh, axis=-1)
+    terms = abs(gain) * whn**2 * Lnorm if controller == "servo" else abs(gain) * whn
+    if torque_limit is not None:
+        raw = _law(controller, np.asarray(I_hat), gain, None)(Ls)
+        rawn = np.linalg.norm(raw, axis=-1)
+        terms = terms * np.minimum(1.0, torque_limit / np.where(rawn > 0, rawn, 1.0))
+    scale = terms * np.linalg.norm(omegas, axis=-1)
     summary: dict[str, Any] = {
         "controller": controller,
         "inertia": inertia.tolist(),
@@ -411,13 +422,14 @@ def _summarise(ts, Ls, taus, omegas, energy, angle, axis_idx, inertia, I_hat, ga
         "stats": stats,
     }
     summary["prediction"] = _prediction(inertia, I_hat, gain, controller, Ls[0], E0,
-                                        float(Lnorm[0]), hold)
+                                        float(Lnorm[0]), hold, noise, float(energy[-1]))
     return summary
 
 
-def _prediction(inertia, I_hat, gain, controller, L0, E0, L0_norm, hold) -> dict[str, Any]:
+def _prediction(inertia, I_hat, gain, controller, L0, E0, L0_norm, hold, noise=0.0,
+                E_final=None) -> dict[str, Any]:
     """Linear predictions at the axis the linearised closed loop attracts to (None if none)."""
-    target = _target_axis(inertia, I_hat, gain, controller)
+    target = _target_axis(inertia, I_hat, gain, controller, E0, L0_norm)
     if target is None:
         return {"target_axis": None}
     i = target
@@ -432,6 +444,12 @@ def _prediction(inertia, I_hat, gain, controller, L0, E0, L0_norm, hold) -> dict
                                                           controller=controller)
         out["max_stable_hold"] = max_stable_hold(inertia, gain, i, R, inertia_estimate=I_hat,
                                                  controller=controller)
+    if noise > 0 and E_final is not None and np.isfinite(E_final):
+        # at the final energy: the hold and the noise themselves move E during the transient
+        R_f = math.sqrt(2 * inertia[i] * E_final) if controller == "servo" else L0_norm
+        floor = noise_floor(inertia, gain, i, R_f, hold, noise, inertia_estimate=I_hat,
+                            controller=controller)
+        out["noise_rms_angle_deg"] = None if floor is None else math.degrees(floor)
     return out
 
 
@@ -558,6 +576,34 @@ def hold_map(
     return E[:2, :2] + E[:2, 2:]
 
 
+def noise_floor(
+    inertia: Any, gain: float, axis: int, R: float, hold: float, noise: float, *,
+    inertia_estimate: Any = None, controller: str = "servo",
+) -> float | None:
+    r"""Predicted RMS angle (rad) to the axis in steady state under measurement noise.
+
+    Linearised sampled loop with the noise entering through the torque:
+    :math:`\delta_{k+1} = \Phi\delta_k + \Gamma\xi_k`, :math:`\Gamma = s\int_0^{\Delta t}
+    e^{As}ds\,K` (only the transverse noise components act: :math:`K e_\mathrm{axis} = 0`). The
+    stationary covariance solves :math:`P = \Phi P\Phi^\top + \Gamma\Gamma^\top`; the RMS
+    angle is :math:`\sqrt{\mathrm{tr}\,P}/R`. None when the loop is unstable.
+    """
+    from scipy.linalg import expm, solve_discrete_lyapunov
+
+    lin = linearise(inertia, gain, axis, R, inertia_estimate=inertia_estimate,
+                    controller=controller)
+    big = np.zeros((4, 4))
+    big[:2, :2] = lin["A"]
+    big[:2, 2:] = lin["K"]
+    E = expm(big * hold)
+    Phi = E[:2, :2] + E[:2, 2:]
+    if np.max(np.abs(np.linalg.eigvals(Phi))) >= 1:
+        return None
+    Gam = noise * E[:2, 2:]
+    P = solve_discrete_lyapunov(Phi, Gam @ Gam.T)
+    return float(math.sqrt(max(np.trace(P), 0.0)) / R)
+
+
 def hold_spectral_radius(inertia: Any, gain: float, axis: int, R: float, hold: float,
                          **kw: Any) -> float:
     """Spectral radius of :func:`hold_map`: below 1 the sampled loop still aligns."""
@@ -596,11 +642,17 @@ def max_stable_hold(inertia: Any, gain: float, axis: int, R: float, *, n_grid: i
     return None
 
 
-def _target_axis(inertia, I_hat, gain, controller) -> int | None:
-    """The principal axis at which the linearised closed loop is attracting (0-based)."""
+def _target_axis(inertia, I_hat, gain, controller, E0=None, L0_norm=1.0) -> int | None:
+    r"""The principal axis at which the linearised closed loop attracts most strongly (0-based).
+
+    Each axis is linearised at the |L| the body would have there: :math:`\sqrt{2 I_i E_0}` for
+    the servo (energy kept), :math:`|L_0|` for the damper; None if no axis attracts.
+    """
     rates = []
     for i in range(3):
-        lin = linearise(inertia, gain, i, 1.0, inertia_estimate=I_hat, controller=controller)
+        R = (math.sqrt(2 * inertia[i] * E0) if controller == "servo" and E0 is not None
+             else L0_norm)
+        lin = linearise(inertia, gain, i, R, inertia_estimate=I_hat, controller=controller)
         rates.append(lin["rate"])
     best = int(np.argmin(rates))
     return best if rates[best] < 0 else None

@@ -1,0 +1,327 @@
+"""Figures and tables of docs/control.md: ``python docs/make_control_figures.py [--only NAME]``.
+
+Writes ``docs/figures/control-*.png`` and ``docs/figures/control-data.json``, and prints the
+Markdown tables pasted into docs/control.md. Every number comes from
+:func:`metriplectic.control.simulate_control` and the linearisation in the same module.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from metriplectic.control import (  # noqa: E402
+    hold_spectral_radius,
+    linearise,
+    match_damper,
+    max_stable_hold,
+    simulate_control,
+)
+
+FIG = Path(__file__).resolve().parent / "figures"
+I = np.array([10.0, 5.0, 1.0])
+G = 0.1
+L0 = (0.1, 1.0, 0.1)  # the paper's second start (Figures 3-4), 84 degrees from axis 1
+STARTS = ((1.0, 0.1, 0.1), (0.1, 1.0, 0.1), (0.1, 0.1, 1.0))
+
+
+def _f(v, spec=".1f", none="never"):
+    return none if v is None else format(v, spec)
+
+
+def _start(deg):
+    th = math.radians(deg)
+    return np.array([math.cos(th), 0.6 * math.sin(th), 0.8 * math.sin(th)])
+
+
+def _save(fig, name):
+    FIG.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(FIG / name, dpi=110)
+    plt.close(fig)
+
+
+def inertia_error():
+    rows = []
+    cases = [("I1", e) for e in (-0.85, -0.6, -0.4, -0.2, -0.1, 0.0, 0.1, 0.2, 0.5, 1.0)]
+    cases += [("I3", e) for e in (-0.5, 0.5, 7.0)] + [("all", 0.5)]
+    for which, eps in cases:
+        est = I.copy()
+        if which == "all":
+            est *= 1 + eps
+        else:
+            est[int(which[1]) - 1] *= 1 + eps
+        r = simulate_control(I, G, L0, inertia_estimate=est, t_end=2500, n_save=10000)
+        s = r.summary
+        rows.append({"which": which, "eps": eps, "estimate": est.tolist(),
+                     "final_axis": s["final_axis"], "time_to_1deg": s["time_to_1deg"],
+                     "rate": s["prediction"].get("rate"),
+                     "target": s["prediction"].get("target_axis"),
+                     "energy_drift": s["energy_drift"], "spin_rate_error": s["spin_rate_error"],
+                     "max_relative_power": s["max_relative_power"]})
+    print("\n| error on | eps | estimate | linear target axis, rate | final axis | time to 1 deg "
+          "| energy drift | final spin-rate error | max relative power |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['which']} | {r['eps']:+.2f} | ({', '.join(f'{v:g}' for v in r['estimate'])})"
+              f" | {_f(r['target'], 'd', 'none')}, {_f(r['rate'], '.5f', '-')} | "
+              f"{r['final_axis']} | "
+              f"{_f(r['time_to_1deg'])} | {r['energy_drift']:+.2e} | "
+              f"{r['spin_rate_error']:+.2e} | {r['max_relative_power']:.1e} |")
+    sel = [r for r in rows if r["which"] == "I1"]
+    eps = [r["eps"] for r in sel]
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
+    ax[0].plot(eps, [np.nan if r["time_to_1deg"] is None else r["time_to_1deg"] for r in sel],
+               "o-")
+    ax[0].set_xlabel(r"relative error of $\hat I_1$")
+    ax[0].set_ylabel("time to 1 degree")
+    ax[0].set_title(f"servo g={G}, I=(10,5,1), L0={L0}")
+    ax[1].plot(eps, [abs(r["energy_drift"]) for r in sel], "o-", label="|energy drift|")
+    ax[1].plot(eps, [abs(r["spin_rate_error"]) for r in sel], "s--",
+               label="|final spin-rate error|")
+    ax[1].set_yscale("log")
+    ax[1].set_xlabel(r"relative error of $\hat I_1$")
+    ax[1].legend(fontsize=8)
+    _save(fig, "control-inertia-error.png")
+    return rows
+
+
+def torque_limit():
+    free = simulate_control(I, G, L0, t_end=3000, n_save=12000).summary
+    peak = free["peak_torque"]
+    rows = []
+    for frac in (1.0, 0.5, 0.3, 0.2, 0.1, 0.05, 0.02):
+        lim = None if frac == 1.0 else frac * peak
+        s = simulate_control(I, G, L0, torque_limit=lim, t_end=3000, n_save=12000).summary
+        rows.append({"fraction": frac, "torque_limit": lim, "time_to_1deg": s["time_to_1deg"],
+                     "energy_drift": s["energy_drift"],
+                     "max_relative_power": s["max_relative_power"]})
+    print(f"\nPeak torque without limit: {peak:.5g}\n")
+    print("| TMAX / peak | TMAX | time to 1 deg | energy drift | max relative power |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['fraction']:g} | {_f(r['torque_limit'], '.3g', 'none')} | "
+              f"{_f(r['time_to_1deg'])} "
+              f"| {r['energy_drift']:+.1e} | {r['max_relative_power']:.1e} |")
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.plot([r["fraction"] for r in rows],
+            [np.nan if r["time_to_1deg"] is None else r["time_to_1deg"] for r in rows], "o-")
+    ax.set_xscale("log")
+    ax.set_xlabel(r"$\tau_\max$ / unlimited peak torque")
+    ax.set_ylabel("time to 1 degree")
+    ax.set_title(f"servo g={G}, L0={L0}")
+    _save(fig, "control-torque-limit.png")
+    return {"peak": peak, "rows": rows}
+
+
+def _aligns(g, h, deg=0.5, periods=80):
+    L = _start(deg)
+    r = simulate_control(I, g, L, hold=h, t_end=periods * h, n_save=periods)
+    # D = 2 I_1 E - L^2 = sum_j (I_1/I_j - 1) L_j^2 is the free body's invariant; divided by
+    # L_1^2 it no longer sees the energy the hold pumps in: a transverse size, nutation-free
+    Q = (2 * I[0] * r.energy - np.sum(r.L**2, axis=1)) / r.L[:, 0] ** 2
+    return (not r.summary["diverged"]) and Q[-1] < Q[0]
+
+
+def hold():
+    E0 = 0.5 * np.sum(np.asarray(L0) ** 2 / I)
+    R0 = math.sqrt(2 * I[0] * E0)
+    h_star = max_stable_hold(I, G, 0, R0)
+    rows = []
+    for h in (None, 0.1, 0.5, 1.0, 2.0, 3.0, 4.0, 4.5, 5.0, 6.0):
+        s = simulate_control(I, G, L0, hold=h, t_end=3000, n_save=6000).summary
+        E_f = s["energy_final"]
+        rows.append({"hold": h, "time_to_1deg": s["time_to_1deg"],
+                     "energy_drift": s["energy_drift"], "diverged": s["diverged"],
+                     "final_axis": s["final_axis"],
+                     "rho": None if h is None else hold_spectral_radius(I, G, 0, R0, h),
+                     "h_star_final": None if s["diverged"] else max_stable_hold(
+                         I, G, 0, math.sqrt(2 * I[0] * E_f))})
+    # the far start's own limit: bisection on "aligned within 3000 time units"
+    lo, hi = 4.5, 5.0
+    for _ in range(4):
+        mid = 0.5 * (lo + hi)
+        ok = simulate_control(I, G, L0, hold=mid, t_end=3000, n_save=600).summary["aligned"]
+        lo, hi = (mid, hi) if ok else (lo, mid)
+    far = (lo, hi)
+    print(f"\nLinearised largest stable hold at |L*| = {R0:.6g} (the start's energy): "
+          f"{h_star:.4f}; simulated from L0 = {L0}: between {lo:.4f} and {hi:.4f}\n")
+    print("| hold DT | time to 1 deg | energy drift | spectral radius at E0 | "
+          "linearised largest DT at E_final |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        tag = "diverged" if r["diverged"] else _f(r["time_to_1deg"])
+        print(f"| {'continuous' if r['hold'] is None else r['hold']} | {tag} | "
+              f"{r['energy_drift']:+.2e} | {_f(r['rho'], '.5f', '-')} | "
+              f"{_f(r['h_star_final'], '.4f', '-')} |")
+    # the limit itself, near the axis (0.5 degree), by bisection against the prediction
+    limits = []
+    for g in (0.25, 0.5, 1.0, 2.0):
+        L = _start(0.5)
+        R = math.sqrt(2 * I[0] * 0.5 * np.sum(L**2 / I))
+        pred = max_stable_hold(I, g, 0, R)
+        lo, hi = 0.8 * pred, 1.2 * pred
+        assert _aligns(g, lo) and not _aligns(g, hi)
+        for _ in range(8):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if _aligns(g, mid) else (lo, mid)
+        limits.append({"gain": g, "predicted": pred, "simulated_lo": lo, "simulated_hi": hi,
+                       "nutation_half_period": math.pi / abs(
+                           linearise(I, 0.0, 0, R)["surface_eigenvalues"][0][1])})
+    print("\n| gain | predicted largest DT | simulated (bisection, 80 periods from 0.5 deg) | "
+          "pi / nutation frequency |")
+    print("|---|---|---|---|")
+    for r in limits:
+        print(f"| {r['gain']} | {r['predicted']:.4f} | {r['simulated_lo']:.4f} - "
+              f"{r['simulated_hi']:.4f} | {r['nutation_half_period']:.4f} |")
+    hs = np.linspace(0.05, 25, 300)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    for g in (0.1, 0.5, 1.0):
+        ax[0].plot(hs, [hold_spectral_radius(I, g, 0, R0, h) for h in hs], label=f"g={g}")
+    ax[0].axhline(1, color="k", lw=0.8)
+    ax[0].set_xlabel("hold DT")
+    ax[0].set_ylabel("spectral radius of the one-period map")
+    ax[0].set_ylim(0.6, 1.4)
+    ax[0].legend(fontsize=8)
+    ax[0].set_title(f"linearised at axis 1, |L*| = {R0:.3f}")
+    ok = [r for r in rows if r["hold"] is not None and r["time_to_1deg"] is not None]
+    ax[1].plot([r["hold"] for r in ok], [r["time_to_1deg"] for r in ok], "o-",
+               label="time to 1 degree")
+    ax[1].axhline(rows[0]["time_to_1deg"], color="C0", ls=":", label="continuous")
+    ax[1].axvline(h_star, color="k", ls="--", lw=0.8, label="linearised limit at E0")
+    ax[1].axvspan(far[0], far[1], color="r", alpha=0.3, label="simulated limit from L0")
+    ax[1].set_xlabel("hold DT")
+    ax[1].set_ylabel("time to 1 degree")
+    ax[1].legend(fontsize=8)
+    ax[1].set_title(f"servo g={G}, L0={L0}")
+    _save(fig, "control-hold.png")
+    return {"h_star": h_star, "far_start_limit": far, "rows": rows, "limits": limits}
+
+
+def damper():
+    rows = []
+    runs = {}
+    for g in (0.1, 0.5):
+        for L in STARTS:
+            c, s, d = match_damper(I, g, L, t_end=3000, n_save=12000)
+            runs[(g, L)] = (s, d)
+            for name, r in (("servo", s), ("damper", d)):
+                m = r.summary
+                rows.append({"gain": g, "damping": c, "L0": L, "controller": name,
+                             "peak": m["peak_torque"], "time_to_1deg": m["time_to_1deg"],
+                             "final_axis": m["final_axis"],
+                             "final_spin_rate": m["final_spin_rate"],
+                             "E_ratio": m["energy_final"] / m["energy_initial"],
+                             "L_ratio": m["L_norm_final"] / m["L_norm_initial"]})
+    print("\n| servo g (damper c) | L(0) | controller | peak torque | time to 1 deg | "
+          "final axis | final spin rate | E_final/E0 | abs(L)_final/abs(L)_0 |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['gain']} ({r['damping']:.4f}) | {r['L0']} | {r['controller']} | "
+              f"{r['peak']:.4g} | {_f(r['time_to_1deg'])} | {r['final_axis']} | "
+              f"{r['final_spin_rate']:.5f} | {r['E_ratio']:.4f} | {r['L_ratio']:.4f} |")
+    s, d = runs[(G, L0)]
+    fig, ax = plt.subplots(1, 3, figsize=(12, 3.5))
+    for r, name in ((s, "servo"), (d, "damper")):
+        ax[0].semilogy(r.t, np.degrees(r.angle), label=name)
+        ax[1].plot(r.t, r.energy / r.energy[0], label=name)
+        ax[2].plot(r.t, np.linalg.norm(r.L, axis=1) / np.linalg.norm(r.L[0]), label=name)
+    ax[0].axhline(1, color="k", lw=0.6)
+    ax[0].set_ylabel("angle to nearest axis (deg)")
+    ax[1].set_ylabel("E / E0")
+    ax[2].set_ylabel("|L| / |L0|")
+    for a in ax:
+        a.set_xlabel("t")
+        a.legend(fontsize=8)
+        a.set_xlim(0, 1200)
+    ax[1].set_title(f"equal peak torque {s.summary['peak_torque']:.4g}, L0={L0}")
+    _save(fig, "control-damper.png")
+    return rows
+
+
+def prediction():
+    rows = []
+    for g in (0.05, 0.1, 0.2, 0.5, 1.0):
+        for deg in (1.5, 5.0, 20.0, 60.0):
+            L = _start(deg)
+            R = math.sqrt(2 * I[0] * 0.5 * np.sum(L**2 / I))
+            rate = linearise(I, g, 0, R)["rate"]
+            T = 1.3 * math.log(math.radians(deg) / math.radians(1.0) * 10) / -rate + 50
+            s = simulate_control(I, g, L, t_end=T, n_save=8000).summary
+            rows.append({"gain": g, "start_deg": deg, "rate": rate,
+                         "simulated": s["time_to_1deg"],
+                         "linear": s["prediction"]["time_to_1deg_linear"]})
+    print("\n| gain | start (deg from axis 1) | rate | time to 1 deg, simulated | linearised | "
+          "ratio |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        ratio = (r["simulated"] / r["linear"]) if r["simulated"] and r["linear"] else None
+        print(f"| {r['gain']} | {r['start_deg']:g} | {r['rate']:.5f} | {_f(r['simulated'])} | "
+              f"{_f(r['linear'])} | {_f(ratio, '.3f')} |")
+    fig, ax = plt.subplots(figsize=(5, 4))
+    for deg, m in zip((1.5, 5.0, 20.0, 60.0), "os^v"):
+        sel = [r for r in rows if r["start_deg"] == deg]
+        ax.loglog([r["linear"] for r in sel], [r["simulated"] for r in sel], m,
+                  label=f"start {deg:g} deg")
+    lim = [min(r["linear"] for r in rows) / 1.5, max(r["simulated"] for r in rows) * 1.5]
+    ax.plot(lim, lim, "k--", lw=0.8)
+    ax.set_xlabel("linearised time to 1 degree")
+    ax.set_ylabel("simulated time to 1 degree")
+    ax.legend(fontsize=8)
+    ax.set_title("servo, gains 0.05 - 1, I=(10,5,1)")
+    _save(fig, "control-prediction.png")
+    return rows
+
+
+def noise():
+    rows = []
+    for sigma in (0.0, 0.001, 0.003, 0.01, 0.03, 0.1):
+        s = simulate_control(I, 0.5, L0, hold=0.5, noise=sigma, seed=1, t_end=600,
+                             n_save=1200)
+        a = np.degrees(s.angle[-240:])
+        rows.append({"noise": sigma, "time_to_1deg": s.summary["time_to_1deg"],
+                     "final_angle_rms_deg": float(np.sqrt(np.mean(a**2))),
+                     "predicted_rms_deg": s.summary["prediction"].get("noise_rms_angle_deg"),
+                     "energy_drift": s.summary["energy_drift"]})
+    print("\n| noise sigma | time to 1 deg | RMS angle over the last 120 (deg) | linearised RMS "
+          "(deg) | energy drift |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['noise']:g} | {_f(r['time_to_1deg'])} | {r['final_angle_rms_deg']:.3g} | "
+              f"{'-' if r['noise'] == 0 else _f(r['predicted_rms_deg'], '.3g')} | "
+              f"{r['energy_drift']:+.2e} |")
+    return rows
+
+
+PARTS = {"inertia": inertia_error, "limit": torque_limit, "hold": hold, "damper": damper,
+         "prediction": prediction, "noise": noise}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--only", choices=sorted(PARTS), action="append")
+    args = ap.parse_args()
+    data_path = FIG / "control-data.json"
+    data = json.loads(data_path.read_text()) if data_path.exists() else {}
+    for name in args.only or PARTS:
+        t0 = time.time()
+        print(f"\n## {name}")
+        data[name] = PARTS[name]()
+        print(f"\n({name}: {time.time() - t0:.0f} s)", file=sys.stderr)
+    FIG.mkdir(parents=True, exist_ok=True)
+    data_path.write_text(json.dumps(data, indent=1, default=float) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
