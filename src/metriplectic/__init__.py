@@ -1,30 +1,53 @@
 """metriplectic: complete metriplectic (GENERIC) systems in JAX.
 
 The public API is listed explicitly below; everything else is private. Importing the package does
-no computation (it only switches JAX to float64, see :mod:`metriplectic._jax`).
+no computation and imports nothing heavy: each public name is resolved on first use (PEP 562
+module ``__getattr__``), so ``metriplectic --help`` does not pay for importing JAX. The first
+library module that is imported switches JAX to float64 (see :mod:`metriplectic._jax`).
 """
 
-from importlib.metadata import PackageNotFoundError, version
+from __future__ import annotations
 
-from .brackets import (
-    canonical_poisson,
-    constant_tensor,
-    direct_sum,
-    lie_poisson,
-    metric_from_energy,
-    se3_structure_constants,
-    so3_structure_constants,
-)
-from .checks import StructureReport, check_structure
-from .integrate import IntegrationError, integrate
-from .integrators.methods import METHODS, Method, get_method
-from .system import MetriplecticSystem, Observable
-from .trajectory import Trajectory
+import importlib
+import types
+from typing import TYPE_CHECKING, Any
 
-try:
-    __version__ = version("metriplectic")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree without install
-    __version__ = "0.0.0"
+if TYPE_CHECKING:  # the eager imports, for type checkers and readers
+    from .brackets import (
+        canonical_poisson,
+        constant_tensor,
+        direct_sum,
+        lie_poisson,
+        metric_from_energy,
+        se3_structure_constants,
+        so3_structure_constants,
+    )
+    from .checks import StructureReport, check_structure
+    from .integrate import IntegrationError, integrate
+    from .integrators.methods import METHODS, Method, get_method
+    from .system import MetriplecticSystem, Observable
+    from .trajectory import Trajectory
+
+#: Public name -> the module that defines it (relative to this package).
+_EXPORTS: dict[str, str] = {
+    "canonical_poisson": ".brackets",
+    "constant_tensor": ".brackets",
+    "direct_sum": ".brackets",
+    "lie_poisson": ".brackets",
+    "metric_from_energy": ".brackets",
+    "se3_structure_constants": ".brackets",
+    "so3_structure_constants": ".brackets",
+    "StructureReport": ".checks",
+    "check_structure": ".checks",
+    "IntegrationError": ".integrate",
+    "integrate": ".integrate",
+    "METHODS": ".integrators.methods",
+    "Method": ".integrators.methods",
+    "get_method": ".integrators.methods",
+    "MetriplecticSystem": ".system",
+    "Observable": ".system",
+    "Trajectory": ".trajectory",
+}
 
 __all__ = [
     "METHODS",
@@ -46,3 +69,44 @@ __all__ = [
     "se3_structure_constants",
     "so3_structure_constants",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            value: Any = version("metriplectic")
+        except PackageNotFoundError:  # pragma: no cover - a source tree without install
+            value = "0.0.0"
+    elif name in _EXPORTS:
+        value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value  # resolved once; later look-ups are plain attribute reads
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """Keeps a public function from being shadowed by the submodule of the same name.
+
+    Importing ``metriplectic.integrate`` makes the import system bind the *module* as the
+    package attribute ``integrate``; with eager imports the function re-bound the name
+    afterwards. Here that binding is skipped, so ``metriplectic.integrate`` stays the function
+    (the module is always in ``sys.modules``).
+    """
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if (name in _EXPORTS and isinstance(value, types.ModuleType)
+                and value.__name__ == f"{__name__}.{name}"):
+            return
+        super().__setattr__(name, value)
+
+
+import sys as _sys  # noqa: E402
+
+_sys.modules[__name__].__class__ = _Package

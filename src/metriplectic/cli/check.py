@@ -28,12 +28,12 @@ import re
 import sys
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+if TYPE_CHECKING:  # imported inside the functions: `check --help` must not import JAX
+    import numpy as np
 
-from ..checks import check_structure
-from ..system import MetriplecticSystem
+    from ..system import MetriplecticSystem
 
 __all__ = ["add_parser", "run"]
 
@@ -146,6 +146,8 @@ def _parse_state(tokens: list[str], system: MetriplecticSystem) -> np.ndarray:
         )
     if not all(math.isfinite(v) for v in values):
         raise _BadArgument(f"--around: every component must be finite; got {values}")
+    import numpy as np
+
     return np.asarray(values, dtype=np.float64)
 
 
@@ -199,6 +201,8 @@ def _load_module(path: Path) -> ModuleType:
 
 
 def _candidates(module: ModuleType) -> list[str]:
+    from ..system import MetriplecticSystem
+
     out = []
     for key, value in vars(module).items():
         if key.startswith("_"):
@@ -210,6 +214,8 @@ def _candidates(module: ModuleType) -> list[str]:
 
 
 def _resolve(module: ModuleType, name: str, path: Path) -> tuple[MetriplecticSystem, Any]:
+    from ..system import MetriplecticSystem
+
     expected = "a MetriplecticSystem or a zero-argument function returning one or (system, z0)"
     if not hasattr(module, name):
         raise _BadArgument(
@@ -258,6 +264,10 @@ def _resolve(module: ModuleType, name: str, path: Path) -> tuple[MetriplecticSys
 
 
 def _run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ..checks import check_structure
+
     samples = _parse_int(args.samples, "--samples", 1)
     seed = _parse_int(args.seed, "--seed", 0)
     rtol = _parse_float(args.rtol, "--rtol", positive=True)

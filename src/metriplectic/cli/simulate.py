@@ -6,8 +6,6 @@ import argparse
 import sys
 from typing import Any
 
-import numpy as np
-
 from ._common import UsageError, emit_json, finite_float, positive_float, positive_int
 
 
@@ -46,6 +44,8 @@ def add_parser(sub: Any) -> None:
 
 def parse_set(items: list[str]) -> dict[str, Any]:
     """Parse ``key=value`` pairs; vector values are comma-separated."""
+    import numpy as np
+
     out: dict[str, Any] = {}
     for item in items:
         key, sep, value = item.partition("=")
@@ -129,6 +129,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _summary(traj: Any) -> None:
+    import numpy as np
+
     err = float(np.nanmax(traj.energy_error()))
     ds = np.diff(traj.entropy, axis=-1)
     lines = [
