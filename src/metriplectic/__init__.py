@@ -13,6 +13,7 @@ import types
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the eager imports, for type checkers and readers
+    from ._ensemble import integrate_ensemble
     from .brackets import (
         canonical_poisson,
         constant_tensor,
@@ -47,6 +48,7 @@ _EXPORTS: dict[str, str] = {
     "MetriplecticSystem": ".system",
     "Observable": ".system",
     "Trajectory": ".trajectory",
+    "integrate_ensemble": "._ensemble",
 }
 
 __all__ = [
@@ -64,6 +66,7 @@ __all__ = [
     "direct_sum",
     "get_method",
     "integrate",
+    "integrate_ensemble",
     "lie_poisson",
     "metric_from_energy",
     "se3_structure_constants",

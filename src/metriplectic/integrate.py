@@ -60,8 +60,7 @@ class _EventCond(eqx.Module):
         return self.fn(t, y, args)
 
 
-@eqx.filter_jit
-def _diffrax_solve(
+def _diffrax_solve_impl(
     system: MetriplecticSystem,
     z0: jax.Array,
     ts: jax.Array,
@@ -106,6 +105,61 @@ def _diffrax_solve(
     if z0.ndim == 1:
         return one(z0)
     return jax.vmap(one)(z0)
+
+
+def _solver_and_controller(info: Method, rtol: float, atol: float, adaptive: bool) -> tuple:
+    import diffrax
+
+    assert info.solver is not None
+    solver = info.solver()
+    if adaptive:
+        controller = diffrax.PIDController(rtol=rtol, atol=atol)
+    else:
+        controller = diffrax.ConstantStepSize()
+        if info.implicit:
+            # diffrax's default chord iteration (stale Jacobian) diverges when a failed step
+            # cannot be rejected; a full Newton iteration converges at the same steps
+            import optimistix as optx
+
+            solver = eqx.tree_at(lambda s: s.root_finder, solver, optx.Newton(rtol, atol))
+    return solver, controller
+
+
+def _cached_diffrax_solve(
+    system: MetriplecticSystem, z0: np.ndarray, ts: np.ndarray, info: Method, rtol: float,
+    atol: float, adaptive: bool, dt: float | None, max_steps: int, event: Callable | None,
+) -> tuple:
+    """The solve as one compiled program of flat arrays, kept in the compiled-program cache.
+
+    A repeated call (same system functions, shapes, method and options, in this process or a
+    later one) loads the executable instead of importing diffrax, tracing and compiling; see
+    :mod:`metriplectic._cache`. Returns ``(ys, ts_out, failed, steps, accepted, rejected,
+    t_final, H(ys), S(ys))``.
+    """
+    from . import _cache
+
+    dynamic, static = eqx.partition(system, eqx.is_array)
+    leaves, treedef = jax.tree_util.tree_flatten(dynamic)
+    args = (*(jnp.asarray(leaf) for leaf in leaves), jnp.asarray(z0), jnp.asarray(ts))
+
+    def build() -> Callable[..., tuple]:
+        solver, controller = _solver_and_controller(info, rtol, atol, adaptive)
+
+        def program(*flat: jax.Array) -> tuple:
+            *values, z0_, ts_ = flat
+            sys_ = eqx.combine(jax.tree_util.tree_unflatten(treedef, values), static)
+            ys, ts_out, failed, stats, t_final = _diffrax_solve_impl(
+                sys_, z0_, ts_, solver, controller, dt, max_steps, event
+            )
+            return (ys, ts_out, failed, stats["steps"], stats["accepted_steps"],
+                    stats["rejected_steps"], t_final, sys_.H(ys), sys_.S(ys))
+
+        return program
+
+    key = {"system": _cache.identity(static), "method": info.name, "rtol": rtol, "atol": atol,
+           "adaptive": adaptive, "dt0": dt, "max_steps": max_steps,
+           "event": None if event is None else _cache.identity(event)}
+    return _cache.compiled("diffrax-solve", build, args, key)(*args)
 
 
 @eqx.filter_jit
@@ -214,10 +268,16 @@ def integrate(
     return traj
 
 
+def _initial_values(system: MetriplecticSystem, z0: jax.Array) -> tuple:
+    return system.H(z0), system.S(z0), system.vector_field(z0)
+
+
 def _check_initial_values(system: MetriplecticSystem, z0: np.ndarray) -> None:
     """H, S and the field must be finite at the start (an overflowing state is bad input)."""
-    H, S = _energy_entropy(system, jnp.asarray(z0))
-    f = system.vector_field(jnp.asarray(z0))
+    from ._cache import call_on_system
+
+    # one compiled (and cached) program: evaluated op by op, the field costs dozens of compiles
+    H, S, f = call_on_system("initial-values", _initial_values, system, np.asarray(z0))
     for label, value in (("H(z0)", H), ("S(z0)", S), ("the vector field at z0", f)):
         if not np.all(np.isfinite(np.asarray(value))):
             raise ValueError(
@@ -240,32 +300,17 @@ def _integrate_diffrax(
     event: Callable | None,
     adaptive: bool = True,
 ) -> Trajectory:
-    import diffrax
-
     rtol = DEFAULT_RTOL if rtol is None else _positive_finite("rtol", rtol)
     atol = DEFAULT_ATOL if atol is None else _positive_finite("atol", atol)
     if int(max_steps) != max_steps or max_steps < 1:
         raise ValueError(f"max_steps: expected a positive integer; got {max_steps!r}")
-    assert info.solver is not None
-    solver = info.solver()
-    if adaptive:
-        controller = diffrax.PIDController(rtol=rtol, atol=atol)
-    else:
-        controller = diffrax.ConstantStepSize()
-        if info.implicit:
-            # diffrax's default chord iteration (stale Jacobian) diverges when a failed step
-            # cannot be rejected; a full Newton iteration converges at the same steps
-            import optimistix as optx
-
-            solver = eqx.tree_at(lambda s: s.root_finder, solver, optx.Newton(rtol, atol))
     ts = _save_times(t0, t_end, n_save)
-    ys, ts_out, failed, stats, t_final = _diffrax_solve(
-        system, jnp.asarray(z0), jnp.asarray(ts), solver, controller, dt, int(max_steps), event
+    ys, ts_out, failed, steps, accepted, rejected, t_final, H_all, S_all = (
+        np.asarray(a) for a in _cached_diffrax_solve(
+            system, z0, ts, info, rtol, atol, bool(adaptive), dt, int(max_steps), event
+        )
     )
-    ys = np.asarray(ys)
-    failed = np.asarray(failed)
-    t_final = np.asarray(t_final)
-    stats = {k: np.asarray(v) for k, v in stats.items()}
+    stats = {"steps": steps, "accepted_steps": accepted, "rejected_steps": rejected}
     if np.any(failed):
         idx = int(np.argmax(np.atleast_1d(failed)))
         t_stop = float(np.atleast_1d(t_final)[idx])
@@ -294,8 +339,12 @@ def _integrate_diffrax(
         zs = np.where(on_grid[..., None], ys[:, :-1, :], np.nan)
         last = np.argmax(np.where(np.isfinite(ts_out), ts_out, -np.inf), axis=1)
         z_end = ys[np.arange(ys.shape[0]), last]
-    H, S = _energy_entropy(system, jnp.asarray(np.nan_to_num(zs)))
-    H, S = np.where(np.isnan(zs[..., 0]), np.nan, H), np.where(np.isnan(zs[..., 0]), np.nan, S)
+    if event is None:  # evaluated inside the compiled solve
+        H, S = H_all[..., :-1], S_all[..., :-1]
+    else:
+        H, S = _energy_entropy(system, jnp.asarray(np.nan_to_num(zs)))
+        H = np.where(np.isnan(zs[..., 0]), np.nan, H)
+        S = np.where(np.isnan(zs[..., 0]), np.nan, S)
     out_stats: dict[str, Any] = {
         "steps": stats["steps"].tolist(),
         "accepted_steps": stats["accepted_steps"].tolist(),

@@ -6,6 +6,7 @@ Every subcommand module defines ``add_parser(subparsers)`` (which sets ``func``)
 
 from __future__ import annotations
 
+import argparse
 import importlib
 import sys
 from collections.abc import Sequence
@@ -36,6 +37,12 @@ def build_parser() -> ArgumentParser:
                 continue
             raise
         module.add_parser(sub)
+    cache_help = ("do not read or write the cache of compiled programs (also: environment "
+                  "variable METRIPLECTIC_NO_CACHE=1)")
+    parser.add_argument("--no-cache", action="store_true", help=cache_help)
+    for command in sub.choices.values():  # accepted after the subcommand too
+        command.add_argument("--no-cache", action="store_true", default=argparse.SUPPRESS,
+                             help=cache_help)
     return parser
 
 
@@ -46,6 +53,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     prog = f"metriplectic {args.command}"
+    try:
+        if args.no_cache:
+            from .. import _cache
+
+            _cache.set_enabled(False)
+        return _run(args, prog)
+    finally:
+        if args.no_cache:
+            _cache.set_enabled(None)
+
+
+def _run(args: argparse.Namespace, prog: str) -> int:
     try:
         return int(args.func(args) or 0)
     except UsageError as exc:

@@ -1,0 +1,322 @@
+r"""A persistent cache of compiled programs, so that a repeated command skips tracing and compiling.
+
+A command-line run of one trajectory is dominated by work that does not depend on the numbers:
+importing diffrax, tracing the solver loop and compiling it with XLA (several seconds against a
+fraction of a second of integration). This module stores the *compiled executable* of such a
+program in the user's cache directory (``platformdirs.user_cache_dir("metriplectic")``) and
+loads it on the next call, so that call needs neither diffrax nor the compiler. JAX's own
+persistent compilation cache was rejected: it keys on the traced program, so it still pays for
+the imports and the tracing, which are most of the cost.
+
+**Keys.** An entry is found by a SHA-256 digest of: the library's version and the contents of
+its source files; the JAX and jaxlib versions, the backend and device kind; the *identity* of
+the system (its static fields and the code of its functions, including closures and the source
+file each function is defined in; see :func:`identity`); the shapes and dtypes of every input;
+and the method, tolerances and other options that are baked into the program. A changed
+library, system or option therefore never meets a stale program.
+
+**Integrity.** Each file carries the digest of its payload; a file that is truncated, damaged
+or of another format is deleted and rebuilt without an error (deserialising a damaged
+executable could crash the process, so nothing is handed to XLA before the check passes).
+
+**Turning it off.** ``METRIPLECTIC_NO_CACHE=1`` in the environment, or :func:`set_enabled`
+``(False)`` (the ``--no-cache`` flag), compiles in memory as before and touches no file.
+``METRIPLECTIC_CACHE_DIR`` moves the cache elsewhere.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import hashlib
+import inspect
+import json
+import os
+import sys
+import types
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+__all__ = ["ENV_DIR", "ENV_DISABLE", "cache_dir", "compiled", "enabled", "identity",
+           "set_enabled"]
+
+ENV_DISABLE = "METRIPLECTIC_NO_CACHE"
+ENV_DIR = "METRIPLECTIC_CACHE_DIR"
+#: Format of the files; part of every key, so a new format never reads an old file.
+FORMAT = b"metriplectic-program-v1\n"
+
+_override: bool | None = None
+_memory: dict[tuple[str, bool], Callable] = {}
+
+
+def set_enabled(flag: bool | None) -> None:
+    """Force the cache on or off for this process (``None``: follow the environment)."""
+    global _override
+    _override = flag
+
+
+def enabled() -> bool:
+    """Whether compiled programs are read from and written to disk."""
+    if _override is not None:
+        return _override
+    return os.environ.get(ENV_DISABLE, "").strip().lower() in ("", "0", "false", "no")
+
+
+def cache_dir() -> Path:
+    """The directory holding the compiled programs."""
+    base = os.environ.get(ENV_DIR)
+    if not base:
+        import platformdirs
+
+        base = platformdirs.user_cache_dir("metriplectic")
+    return Path(base) / "programs"
+
+
+# ----------------------------------------------------------------------------- identity
+@functools.cache
+def _file_digest(path: str) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return "unreadable"
+
+
+@functools.cache
+def _library_digest() -> str:
+    """Digest of every source file of the package (a changed library is a new key)."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(_file_digest(str(path)).encode())
+    return h.hexdigest()
+
+
+def _code(code: types.CodeType, h: Any) -> None:
+    h.update(code.co_code)
+    h.update(repr((code.co_names, code.co_varnames, code.co_freevars)).encode())
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            _code(const, h)
+        else:
+            h.update(repr(const).encode())
+
+
+def _feed(obj: Any, h: Any, depth: int) -> None:
+    """Feed a stable description of ``obj`` (functions by their code, arrays by value) to ``h``."""
+    import numpy as np
+
+    if depth > 12:
+        h.update(b"<deep>")
+        return
+    if isinstance(obj, functools.partial):
+        h.update(b"partial")
+        for part in (obj.func, obj.args, obj.keywords):
+            _feed(part, h, depth + 1)
+    elif inspect.ismethod(obj):
+        _feed(obj.__func__, h, depth + 1)
+        _feed(obj.__self__, h, depth + 1)
+    elif isinstance(obj, types.FunctionType):
+        h.update(f"fn {obj.__module__}.{obj.__qualname__}".encode())
+        _code(obj.__code__, h)
+        module = sys.modules.get(obj.__module__)
+        source = getattr(module, "__file__", None)
+        h.update(_file_digest(source).encode() if source else b"<no source>")
+        for cell in obj.__closure__ or ():
+            try:
+                _feed(cell.cell_contents, h, depth + 1)
+            except ValueError:  # an empty cell
+                h.update(b"<empty>")
+        for default in obj.__defaults__ or ():
+            _feed(default, h, depth + 1)
+    elif isinstance(obj, (list, tuple)):
+        h.update(f"{type(obj).__name__}{len(obj)}".encode())
+        for item in obj:
+            _feed(item, h, depth + 1)
+    elif isinstance(obj, dict):
+        h.update(f"dict{len(obj)}".encode())
+        for key in sorted(obj, key=repr):
+            h.update(repr(key).encode())
+            _feed(obj[key], h, depth + 1)
+    elif hasattr(obj, "__dataclass_fields__"):  # equinox modules and dataclasses
+        import dataclasses
+
+        h.update(f"dc {type(obj).__module__}.{type(obj).__qualname__}".encode())
+        for f in dataclasses.fields(obj):
+            h.update(f.name.encode())
+            _feed(getattr(obj, f.name, None), h, depth + 1)
+    elif hasattr(obj, "shape") and hasattr(obj, "dtype"):
+        arr = np.asarray(obj)
+        h.update(f"array{arr.shape}{arr.dtype}".encode())
+        h.update(arr.tobytes())
+    elif isinstance(obj, (str, bytes, int, float, complex, bool, type(None))):
+        h.update(repr(obj).encode())
+    elif isinstance(obj, (type, types.ModuleType, types.BuiltinFunctionType)):
+        h.update(f"{type(obj).__name__} {getattr(obj, '__module__', '')}."
+                 f"{getattr(obj, '__qualname__', getattr(obj, '__name__', ''))}".encode())
+    elif callable(obj):  # a callable object: its class and its state
+        h.update(f"callable {type(obj).__module__}.{type(obj).__qualname__}".encode())
+        _feed(getattr(obj, "__dict__", {}), h, depth + 1)
+    else:
+        h.update(f"{type(obj).__module__}.{type(obj).__qualname__} {obj!r}".encode())
+
+
+def identity(obj: Any) -> str:
+    """A digest of ``obj`` that changes whenever its functions' code or its data change."""
+    h = hashlib.sha256()
+    _feed(obj, h, 0)
+    return h.hexdigest()
+
+
+def _environment() -> dict[str, str]:
+    import jax
+    import jaxlib
+
+    from . import __version__
+
+    device = jax.devices()[0]
+    return {
+        "metriplectic": __version__,
+        "library": _library_digest(),
+        "jax": jax.__version__,
+        "jaxlib": jaxlib.__version__,
+        "backend": jax.default_backend(),
+        "device": getattr(device, "device_kind", str(device)),
+        "x64": str(jax.config.read("jax_enable_x64")),
+    }
+
+
+def _signature(args: tuple[Any, ...]) -> list[str]:
+    import numpy as np
+
+    return [f"{np.shape(a)}:{np.dtype(getattr(a, 'dtype', None) or np.result_type(a))}"
+            for a in args]
+
+
+# ----------------------------------------------------------------------------- compile / load
+@contextlib.contextmanager
+def _no_host_callbacks() -> Iterator[None]:
+    """Trace with equinox's runtime checks off: their host callbacks cannot be serialised.
+
+    The checks removed are diffrax's argument checks (save times increasing and inside
+    [t0, t1]), which the driver guarantees by construction before calling.
+    """
+    try:
+        from equinox import _errors
+    except ImportError:  # pragma: no cover - a future equinox without the module
+        yield
+        return
+    saved = _errors.EQX_ON_ERROR
+    _errors.EQX_ON_ERROR = "off"
+    try:
+        yield
+    finally:
+        _errors.EQX_ON_ERROR = saved
+
+
+def _read(path: Path, n_in: int) -> Callable | None:
+    """The program stored at ``path``, or None (missing, damaged: a damaged file is removed)."""
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return None
+    try:
+        if not data.startswith(FORMAT):
+            raise ValueError("format")
+        header_end = data.index(b"\n", len(FORMAT))
+        header = json.loads(data[len(FORMAT):header_end])
+        payload = data[header_end + 1:]
+        if hashlib.sha256(payload).hexdigest() != header["sha256"] or header["n_in"] != n_in:
+            raise ValueError("digest")
+        import jax
+        from jax.experimental.serialize_executable import deserialize_and_load
+
+        in_tree = jax.tree_util.tree_structure((tuple(range(n_in)), {}))
+        out_tree = jax.tree_util.tree_structure(tuple(range(header["n_out"])))
+        return deserialize_and_load(payload, in_tree, out_tree)
+    except Exception:  # damaged or foreign: rebuild, never fail
+        with contextlib.suppress(OSError):
+            path.unlink()
+        return None
+
+
+def _write(path: Path, program: Any, n_in: int, n_out: int) -> None:
+    from jax.experimental.serialize_executable import serialize
+
+    from .io import atomic_path
+
+    try:
+        payload, _, _ = serialize(program)
+    except Exception:  # e.g. a host callback in a user's function: run it, just don't store it
+        return
+    header = json.dumps({"sha256": hashlib.sha256(payload).hexdigest(), "n_in": n_in,
+                         "n_out": n_out}).encode()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(path) as tmp:
+            Path(tmp).write_bytes(FORMAT + header + b"\n" + payload)
+    except OSError:  # a read-only or full cache directory only costs the next call a compile
+        pass
+
+
+def compiled(name: str, build: Callable[[], Callable[..., tuple]], args: tuple[Any, ...],
+             key: Any) -> Callable[..., tuple]:
+    r"""The compiled program ``build()(*args) -> tuple of arrays``, from the cache if possible.
+
+    ``build`` is called only on a miss (it may import diffrax and construct solvers); the
+    program takes the flat tuple ``args`` of arrays and returns a flat tuple of arrays.
+    ``key`` describes everything baked into the program that ``args`` does not carry (the
+    system's :func:`identity`, the method, the tolerances); it is combined with the library and
+    JAX versions and the shapes and dtypes of ``args``.
+    """
+    digest = hashlib.sha256(json.dumps(
+        {"name": name, "key": key, "args": _signature(args), "env": _environment()},
+        sort_keys=True, default=repr).encode()).hexdigest()
+    use_disk = enabled()
+    memo = (digest, use_disk)  # a program compiled with the cache off was never stored
+    if memo in _memory:
+        return _memory[memo]
+    import jax
+
+    path = cache_dir() / f"{name}-{digest[:40]}.xla"
+    program = _read(path, len(args)) if use_disk else None
+    if program is None:
+        fn = build()
+        # traced the same way whether or not it is stored, so that the two agree (and so that
+        # equinox's trace cache never hands a stored program a check traced with a callback)
+        with _no_host_callbacks():
+            lowered = jax.jit(fn).lower(*args)
+        program = lowered.compile()
+        if use_disk:
+            n_out = len(jax.tree_util.tree_leaves(lowered.out_info))
+            _write(path, program, len(args), n_out)
+    _memory[memo] = program
+    return program
+
+
+def call_on_system(name: str, fn: Callable[..., tuple], system: Any, *arrays: Any,
+                   key: Any = None) -> tuple:
+    """``fn(system, *arrays)`` (a tuple of arrays) as a cached compiled program.
+
+    The system's arrays (parameters, zeta) are inputs of the program, its functions are baked in
+    and keyed by :func:`identity`, so one stored program serves every parameter value.
+    """
+    import equinox as eqx
+    import jax
+    import jax.numpy as jnp
+
+    dynamic, static = eqx.partition(system, eqx.is_array)
+    leaves, treedef = jax.tree_util.tree_flatten(dynamic)
+    args = (*(jnp.asarray(leaf) for leaf in leaves), *(jnp.asarray(a) for a in arrays))
+    n = len(leaves)
+
+    def build() -> Callable[..., tuple]:
+        def program(*flat: Any) -> tuple:
+            sys_ = eqx.combine(jax.tree_util.tree_unflatten(treedef, list(flat[:n])), static)
+            return tuple(fn(sys_, *flat[n:]))
+
+        return program
+
+    full_key = {"system": identity(static), "fn": identity(fn), "key": key}
+    return compiled(name, build, args, full_key)(*args)

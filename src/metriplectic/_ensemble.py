@@ -1,0 +1,371 @@
+r"""Ensembles as one structure-of-arrays Runge-Kutta loop with per-lane step control.
+
+For :math:`B` initial conditions of an :math:`n`-component system the state is kept as ONE
+array :math:`Z \in \mathbb R^{n\times B}` (lanes last), and every lane :math:`b` advances its own
+time :math:`t_b` with its own step :math:`h_b`:
+
+.. math::
+
+    k_1 = f(Z), \quad k_s = f\Big(Z + h \odot \sum_{j<s} a_{sj} k_j\Big), \quad
+    Z' = Z + h \odot \sum_s b_s k_s ,
+
+with :math:`h \in \mathbb R^B` broadcast over the components. The tableau, the error norm and
+the step-size rule are those of SciPy's ``DOP853`` (Hairer, Norsett & Wanner, *Solving ODEs I*,
+sec. II.4 and II.10; the 8th-order Dormand-Prince pair with its combined 5th/3rd-order error
+estimate), lane by lane: the error norm is
+
+.. math::
+
+    \|e\|_b = |h_b|\,\frac{\|e_5\|^2}{\sqrt{n\,(\|e_5\|^2 + 0.01\,\|e_3\|^2)}},\qquad
+    e_p = \sum_s E^{(p)}_s k_s / (\mathrm{atol} + \mathrm{rtol}\max(|z|, |z'|)),
+
+a lane accepts its step when :math:`\|e\|_b < 1` and rescales :math:`h_b` by
+:math:`\min(10, \max(0.2, 0.9\,\|e\|_b^{-1/8}))` (not above 1 right after a rejection), and the
+first step is SciPy's ``select_initial_step``. Each lane therefore takes the steps SciPy takes
+for it alone, so the accuracy matches SciPy's at the same tolerances.
+
+Why not ``jax.vmap`` of a diffrax solve: vmap turns the solver's ``while_loop`` into a lockstep
+loop in which every piece of per-step bookkeeping (the controller state, the save-at machinery,
+the event and result handling, each a small pytree) becomes a batched select, and for a
+3-component state that bookkeeping, not the 13 evaluations of the field, is most of the work.
+Here the per-step bookkeeping is a handful of :math:`(B,)` operations, and the field is
+evaluated on the whole :math:`(n, B)` array at once, which XLA vectorises across lanes.
+
+Lanes finish at different times (their own ``t_end``, or a stopping condition); a finished lane
+idles (its updates are masked) until the last lane finishes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._jax import enable_x64
+
+enable_x64()
+
+__all__ = ["STATUS", "default_slots", "dop853_tableau", "integrate_ensemble", "solve_ensemble",
+           "system_field"]
+
+#: Lane status codes.
+STATUS = {0: "reached t_end", 1: "stopped by the condition", 2: "max_steps reached",
+          3: "step size too small"}
+
+SAFETY = 0.9
+MIN_FACTOR = 0.2
+MAX_FACTOR = 10.0
+ERROR_EXPONENT = -1.0 / 8.0  # error estimator of order 7
+
+
+def dop853_tableau() -> dict[str, np.ndarray]:
+    """The DOP853 coefficients (SciPy's, from Hairer's Fortran code): A, B, C, E3, E5."""
+    from scipy.integrate._ivp import dop853_coefficients as c
+
+    n = c.N_STAGES
+    return {"A": np.asarray(c.A[:n, :n]), "B": np.asarray(c.B), "C": np.asarray(c.C[:n]),
+            "E3": np.asarray(c.E3), "E5": np.asarray(c.E5)}
+
+
+def _rms(x: jax.Array) -> jax.Array:
+    return jnp.sqrt(jnp.mean(x * x, axis=0))
+
+
+def _initial_step(field: Callable, z0: jax.Array, f0: jax.Array, t_end: jax.Array,
+                  rtol: float, atol: float) -> jax.Array:
+    """SciPy's ``select_initial_step`` (order 7 error estimator), lane by lane."""
+    scale = atol + jnp.abs(z0) * rtol
+    d0, d1 = _rms(z0 / scale), _rms(f0 / scale)
+    h0 = jnp.where((d0 < 1e-5) | (d1 < 1e-5), 1e-6, 0.01 * d0 / jnp.where(d1 > 0, d1, 1.0))
+    h0 = jnp.minimum(h0, t_end)
+    f1 = field(z0 + h0 * f0)
+    d2 = _rms((f1 - f0) / scale) / h0
+    dmax = jnp.maximum(d1, d2)
+    h1 = jnp.where((d1 <= 1e-15) & (d2 <= 1e-15), jnp.maximum(1e-6, h0 * 1e-3),
+                   (0.01 / jnp.where(dmax > 0, dmax, 1.0)) ** (1.0 / 8.0))
+    return jnp.minimum(jnp.minimum(100 * h0, h1), t_end)
+
+
+def solve_ensemble(
+    field: Callable[[jax.Array], jax.Array],
+    z0: jax.Array,
+    t_grid: jax.Array,
+    *,
+    rtol: float,
+    atol: float,
+    max_steps: int = 1_000_000,
+    stop: Callable[[jax.Array], jax.Array] | None = None,
+    monitor: Callable[..., Any] | None = None,
+    monitor_init: Callable[[jax.Array], Any] | None = None,
+    slots: int | None = None,
+    tableau: dict[str, np.ndarray] | None = None,
+) -> dict[str, Any]:
+    r"""Integrate :math:`\dot z = f(z)` from every column of ``z0`` (traceable; call under jit).
+
+    Parameters
+    ----------
+    field:
+        ``f(Z) -> dZ/dt`` on a structure-of-arrays state ``(n, S)`` (autonomous).
+    z0:
+        Initial states, shape ``(n, B)``, at time 0.
+    t_grid:
+        Times each start must hit, shape ``(B, K)``, increasing along ``K``; the last is its end
+        time. Steps are shortened to land on them, and the state there is saved.
+    stop:
+        Optional ``g(Z) -> (S,) bool``: a start stops at the end of the first accepted step
+        where it is true (status 1).
+    monitor, monitor_init:
+        Optional per-lane observers: ``monitor_init(Z0) -> state`` (a pytree of arrays whose
+        LAST axis is the lane) and ``monitor(state, t_old, z_old, t_new, z_new, accepted) ->
+        state``, run after every attempt, let callers record first-passage times or the worst
+        energy error without saving every step.
+    slots:
+        Lanes integrated at once (default: all ``B``). With fewer slots than starts, a slot
+        whose start has finished takes the next start from the queue, so lanes do not idle
+        while the slowest start of the whole batch finishes (the lockstep cost of vmap).
+        Every start's arithmetic is the same whichever slot runs it.
+
+    Returns
+    -------
+    dict with ``zs`` ``(B, K, n)`` (NaN where not reached), ``t_final`` ``(B,)``, ``z_final``
+    ``(n, B)``, ``steps``, ``accepted``, ``rejected``, ``status`` (see :data:`STATUS`),
+    ``evaluations`` (of the field, per start), ``monitor`` (lane axis ``B``) and
+    ``iterations`` (of the loop).
+    """
+    tab = dop853_tableau() if tableau is None else tableau
+    A, Bw, E3, E5 = tab["A"], tab["B"], tab["E3"], tab["E5"]
+    n_stages = len(Bw)
+    n, n_starts = z0.shape
+    S = n_starts if slots is None else max(1, min(int(slots), n_starts))
+    K = t_grid.shape[1]
+    dtype = z0.dtype
+    t_end_all = t_grid[:, -1]
+    f0_all = field(z0)
+    h0_all = _initial_step(field, z0, f0_all, t_end_all, rtol, atol)
+    mon_all = None if monitor_init is None else monitor_init(z0)
+
+    def lanes_of(tree: Any, idx: jax.Array) -> Any:
+        return jax.tree_util.tree_map(lambda a: a[..., idx], tree)
+
+    izeros = jnp.zeros(S, dtype=jnp.int32)
+    first = jnp.arange(S)
+    out_init = {
+        "zs": jnp.full((n_starts, K, n), jnp.nan, dtype=dtype),
+        "t": jnp.zeros(n_starts, dtype), "z": jnp.full((n, n_starts), jnp.nan, dtype),
+        "steps": jnp.zeros(n_starts, jnp.int32), "rejected": jnp.zeros(n_starts, jnp.int32),
+        "status": jnp.full(n_starts, -1, jnp.int32), "monitor": mon_all,
+    }
+    init = {
+        "idx": first, "t": jnp.zeros(S, dtype), "z": z0[:, first], "f": f0_all[:, first],
+        "h": h0_all[first], "after_reject": jnp.zeros(S, bool), "k": izeros,
+        "active": jnp.ones(S, bool), "steps": izeros, "rejected": izeros,
+        "monitor": None if mon_all is None else lanes_of(mon_all, first),
+        "next": jnp.asarray(S, jnp.int32), "iteration": jnp.asarray(0, jnp.int32),
+        "out": out_init,
+    }
+
+    def cond(c: dict[str, Any]) -> jax.Array:
+        return jnp.any(c["active"])
+
+    def body(c: dict[str, Any]) -> dict[str, Any]:
+        idx, t, z, f, h_abs, active = c["idx"], c["t"], c["z"], c["f"], c["h"], c["active"]
+        target = t_grid[idx, jnp.minimum(c["k"], K - 1)]
+        min_step = 10 * jnp.abs(jnp.nextafter(t, jnp.inf) - t)
+        h_abs = jnp.maximum(h_abs, min_step)
+        hit = t + h_abs >= target
+        h = jnp.where(hit, target - t, h_abs)
+        ks = [f]
+        for s in range(1, n_stages):
+            dz = sum(A[s, j] * ks[j] for j in range(s) if A[s, j] != 0.0)
+            ks.append(field(z + h * dz))
+        z_new = z + h * sum(Bw[j] * ks[j] for j in range(n_stages) if Bw[j] != 0.0)
+        f_new = field(z_new)
+        ks.append(f_new)
+        scale = atol + jnp.maximum(jnp.abs(z), jnp.abs(z_new)) * rtol
+        e5 = sum(E5[j] * ks[j] for j in range(n_stages + 1) if E5[j] != 0.0) / scale
+        e3 = sum(E3[j] * ks[j] for j in range(n_stages + 1) if E3[j] != 0.0) / scale
+        e5_2, e3_2 = jnp.sum(e5 * e5, axis=0), jnp.sum(e3 * e3, axis=0)
+        denom = e5_2 + 0.01 * e3_2
+        err = jnp.where(denom > 0, h * e5_2 / jnp.sqrt(jnp.where(denom > 0, denom, 1.0) * n),
+                        0.0)
+        err = jnp.where(jnp.isfinite(err), err, jnp.inf)  # an overflowing stage is a reject
+        power = jnp.where(err > 0, SAFETY * jnp.where(err > 0, err, 1.0) ** ERROR_EXPONENT,
+                          MAX_FACTOR)
+        accept = active & (err < 1.0)
+        reject = active & ~accept
+        grow = jnp.minimum(MAX_FACTOR, power)
+        grow = jnp.where(c["after_reject"], jnp.minimum(1.0, grow), grow)
+        shrink = jnp.maximum(MIN_FACTOR, power)
+        h_next = jnp.where(accept, h * grow, jnp.where(reject, h * shrink, c["h"]))
+        t_new = jnp.where(hit, target, t + h)
+        saved = accept & hit
+        k_new = c["k"] + saved.astype(jnp.int32)
+        out = dict(c["out"])
+        out["zs"] = out["zs"].at[jnp.where(saved, idx, n_starts), c["k"]].set(
+            z_new.T, mode="drop")
+        stopped = accept & (stop(z_new) if stop is not None else False)
+        finished = accept & (k_new >= K)
+        steps = c["steps"] + active.astype(jnp.int32)
+        rejected = c["rejected"] + reject.astype(jnp.int32)
+        too_small = reject & (h * shrink < min_step)
+        out_of_steps = active & ~(stopped | finished) & (steps >= max_steps)
+        status = jnp.where(finished, 0, -1)
+        status = jnp.where(stopped, 1, status)
+        status = jnp.where(out_of_steps, 2, status)
+        status = jnp.where(too_small, 3, status)
+        t_acc = jnp.where(accept, t_new, t)
+        z_acc = jnp.where(accept, z_new, z)
+        mon = c["monitor"]
+        if monitor is not None:
+            mon = monitor(mon, t, z, t_acc, z_acc, accept)
+        ended = active & (status >= 0)
+        # the starts that ended hand in their results ...
+        where_to = jnp.where(ended, idx, n_starts)
+        out["t"] = out["t"].at[where_to].set(t_acc, mode="drop")
+        out["z"] = out["z"].at[:, where_to].set(z_acc, mode="drop")
+        out["steps"] = out["steps"].at[where_to].set(steps, mode="drop")
+        out["rejected"] = out["rejected"].at[where_to].set(rejected, mode="drop")
+        out["status"] = out["status"].at[where_to].set(status, mode="drop")
+        if mon is not None:
+            out["monitor"] = jax.tree_util.tree_map(
+                lambda o, m: o.at[..., where_to].set(m, mode="drop"), out["monitor"], mon)
+        # ... and their slots take the next starts in the queue
+        new = c["next"] + jnp.cumsum(ended, dtype=jnp.int32) - 1
+        take = ended & (new < n_starts)
+        new_c = jnp.minimum(new, n_starts - 1)
+        idx = jnp.where(take, new_c, idx)
+        zero = jnp.zeros_like(t)
+        state = {
+            "idx": idx,
+            "t": jnp.where(take, zero, t_acc),
+            "z": jnp.where(take, z0[:, new_c], z_acc),
+            "f": jnp.where(take, f0_all[:, new_c], jnp.where(accept, f_new, f)),
+            "h": jnp.where(take, h0_all[new_c], h_next),
+            "after_reject": jnp.where(take, False, jnp.where(active, reject,
+                                                              c["after_reject"])),
+            "k": jnp.where(take, 0, k_new),
+            "active": jnp.where(ended, take, active),
+            "steps": jnp.where(take, 0, steps),
+            "rejected": jnp.where(take, 0, rejected),
+            "next": c["next"] + jnp.sum(ended, dtype=jnp.int32),
+            "iteration": c["iteration"] + 1,
+            "out": out,
+        }
+        if mon is not None:
+            fresh = lanes_of(mon_all, new_c)
+            mon = jax.tree_util.tree_map(lambda a, b: jnp.where(take, a, b), fresh, mon)
+        state["monitor"] = mon
+        return state
+
+    final = jax.lax.while_loop(cond, body, init)
+    out = final["out"]
+    return {
+        "zs": out["zs"], "t_final": out["t"], "z_final": out["z"],
+        "steps": out["steps"], "rejected": out["rejected"],
+        "accepted": out["steps"] - out["rejected"], "status": out["status"],
+        "evaluations": 2 + n_stages * out["steps"], "monitor": out["monitor"],
+        "iterations": final["iteration"],
+    }
+
+
+def system_field(system: Any, *, expand: bool = True) -> Callable[[jax.Array], jax.Array]:
+    """The system's vector field on the structure-of-arrays state ``(n, B)``.
+
+    Expanded component by component (:mod:`metriplectic._soa`) where possible; ``jax.vmap`` of
+    the one-state field otherwise (or with ``expand=False``).
+    """
+    if expand:
+        from ._soa import Unsupported, soa_field
+
+        try:
+            return soa_field(system.vector_field, system.dim)
+        except Unsupported:
+            pass
+    return jax.vmap(system.vector_field, in_axes=1, out_axes=1)
+
+
+def default_slots(n_starts: int) -> int:
+    """Lanes run at once: all of them on an accelerator; on CPU cores, 1024 at a time.
+
+    On CPU a slot count of about a thousand keeps the working set of a step in cache and, with
+    the queue refilling finished slots, spends little on lanes that idle; measured on the
+    servo-motor ensemble of benchmarks/bench_ensemble.py (1024 slots: 3.5x faster than 10^4
+    lanes in lockstep). An accelerator wants all lanes at once.
+    """
+    if jax.default_backend() == "cpu":
+        return min(n_starts, 1024)
+    return n_starts
+
+
+def integrate_ensemble(
+    system: Any,
+    z0: Any,
+    t_end: Any,
+    *,
+    rtol: float = 1e-10,
+    atol: float | None = None,
+    max_steps: int = 1_000_000,
+) -> dict[str, np.ndarray]:
+    r"""Integrate many initial conditions of ``system`` to ``t_end``: DOP853 lane by lane.
+
+    One compiled call for the whole batch (kept in the compiled-program cache, see
+    :mod:`metriplectic._cache`), with SciPy ``DOP853``'s tableau, error norm and step-size rule
+    applied to every lane separately (see the module docstring), so each trajectory matches
+    ``solve_ivp(..., method="DOP853", rtol=rtol, atol=atol)`` run alone.
+
+    Parameters
+    ----------
+    system:
+        A :class:`~metriplectic.MetriplecticSystem` (autonomous).
+    z0:
+        Initial states, shape ``(B, n)``.
+    t_end:
+        End time, a scalar or one per start ``(B,)``, all ``> 0`` (the start time is 0).
+    rtol, atol:
+        Tolerances (``atol`` default ``rtol * 1e-2``).
+
+    Returns
+    -------
+    dict of NumPy arrays: ``z_final`` ``(B, n)``, ``t_final``, ``steps``, ``accepted``,
+    ``rejected``, ``evaluations`` (of the field), ``status`` (0: reached ``t_end``; see
+    :data:`STATUS`). A lane that did not reach ``t_end`` raises :class:`RuntimeError`.
+    """
+    from . import _cache
+
+    z0 = system.check_state(z0, "z0")
+    if z0.ndim != 2:
+        raise ValueError(f"z0: expected a batch of shape (B, {system.dim}); got {z0.shape}")
+    t_end = np.broadcast_to(np.asarray(t_end, dtype=float), (z0.shape[0],)).copy()
+    if not np.all(np.isfinite(t_end)) or np.any(t_end <= 0):
+        raise ValueError("t_end: expected finite end times > 0")
+    for name, value in (("rtol", rtol), ("atol", atol)):
+        if value is not None and not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name}: expected a positive finite number; got {value!r}")
+    rtol = float(rtol)
+    atol = rtol * 1e-2 if atol is None else float(atol)
+    names = ("z_final", "t_final", "steps", "accepted", "rejected", "evaluations", "status")
+
+    slots = default_slots(z0.shape[0])
+
+    def program(sys_: Any, Z0: jax.Array, grid: jax.Array) -> tuple:
+        out = solve_ensemble(system_field(sys_), Z0, grid, rtol=rtol, atol=atol,
+                             max_steps=max_steps, slots=slots)
+        return tuple(out[k] for k in names)
+
+    res = _cache.call_on_system("ensemble-dop853", program, system, z0.T, t_end[:, None],
+                                key={"rtol": rtol, "atol": atol, "max_steps": max_steps,
+                                     "slots": slots})
+    out = {k: np.asarray(v) for k, v in zip(names, res)}
+    out["z_final"] = out["z_final"].T
+    bad = np.flatnonzero(out["status"] != 0)
+    if bad.size:
+        i = int(bad[0])
+        raise RuntimeError(
+            f"start {i} stopped at t={out['t_final'][i]:.6g} before t_end={t_end[i]:.6g}: "
+            f"{STATUS[int(out['status'][i])]} (increase max_steps, now {max_steps}, or loosen "
+            "rtol)"
+        )
+    return out

@@ -1,0 +1,122 @@
+"""The compiled-program cache: stored and reused, keyed on what is baked in, damaged entries
+rebuilt, and off on request. Results are compared with a run that never touched the cache."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import metriplectic as mp
+from metriplectic import _cache
+from metriplectic.cli import main
+from metriplectic.zoo.rigid_body import free_top_solution, rigid_body
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    """An empty cache directory and an empty in-memory table of programs."""
+    monkeypatch.setenv(_cache.ENV_DIR, str(tmp_path / "c"))
+    monkeypatch.delenv(_cache.ENV_DISABLE, raising=False)
+    monkeypatch.setattr(_cache, "_memory", {})
+    return tmp_path / "c" / "programs"
+
+
+def _toy(counter):
+    def build():
+        counter.append(1)
+        return lambda x, y: (x * y + 1.0,)
+
+    return build
+
+
+def test_program_is_stored_then_loaded_not_rebuilt(cache, monkeypatch):
+    calls = []
+    args = (np.arange(3.0), np.full(3, 2.0))
+    (out,) = _cache.compiled("toy", _toy(calls), args, key={"k": 1})(*args)
+    assert calls == [1] and len(list(cache.iterdir())) == 1
+    monkeypatch.setattr(_cache, "_memory", {})  # a new process: only the file is left
+    (again,) = _cache.compiled("toy", _toy(calls), args, key={"k": 1})(*args)
+    assert calls == [1]  # loaded, not rebuilt
+    np.testing.assert_array_equal(np.asarray(again), np.arange(3.0) * 2 + 1)
+    np.testing.assert_array_equal(np.asarray(out), np.asarray(again))
+
+
+def test_key_covers_options_and_shapes(cache):
+    calls = []
+    _cache.compiled("toy", _toy(calls), (np.ones(3), np.ones(3)), key={"k": 1})
+    _cache.compiled("toy", _toy(calls), (np.ones(3), np.ones(3)), key={"k": 2})
+    _cache.compiled("toy", _toy(calls), (np.ones(4), np.ones(4)), key={"k": 1})
+    assert len(calls) == 3 and len(list(cache.iterdir())) == 3
+
+
+@pytest.mark.parametrize("damage", ["garbage", "truncated", "flipped"])
+def test_damaged_entry_is_rebuilt_silently(cache, monkeypatch, damage):
+    calls = []
+    args = (np.arange(3.0), np.full(3, 2.0))
+    _cache.compiled("toy", _toy(calls), args, key=None)
+    (path,) = cache.iterdir()
+    data = path.read_bytes()
+    if damage == "garbage":
+        path.write_bytes(b"not a program")
+    elif damage == "truncated":
+        path.write_bytes(data[: len(data) // 2])
+    else:
+        path.write_bytes(data[:-100] + bytes(b ^ 0xFF for b in data[-100:]))
+    monkeypatch.setattr(_cache, "_memory", {})
+    (out,) = _cache.compiled("toy", _toy(calls), args, key=None)(*args)
+    assert calls == [1, 1]  # rebuilt
+    np.testing.assert_array_equal(np.asarray(out), np.arange(3.0) * 2 + 1)
+    assert path.read_bytes().startswith(_cache.FORMAT) and path.stat().st_size > 1000
+
+
+def test_identity_follows_code_and_closures():
+    def make(c):
+        return lambda z, p: c * z
+
+    assert _cache.identity(make(1.0)) == _cache.identity(make(1.0))
+    assert _cache.identity(make(1.0)) != _cache.identity(make(2.0))  # closure value
+    assert _cache.identity(lambda z, p: z + 1) != _cache.identity(lambda z, p: z - 1)  # code
+    a, b = rigid_body((10, 5, 1), 0.1), rigid_body((10, 5, 1), 0.1,
+                                                   casimir=lambda x: x, k=0.1)
+    assert _cache.identity(a) != _cache.identity(b)
+
+
+def test_integrate_from_the_cache_equals_a_run_without_it(cache, monkeypatch):
+    system = rigid_body((10.0, 5.0, 1.0), 0.1)
+    L0 = np.array([0.1, 1.0, 0.1])
+    _cache.set_enabled(False)
+    try:
+        plain = mp.integrate(system, L0, 5.0, n_save=10)
+    finally:
+        _cache.set_enabled(None)
+    assert not cache.exists()  # disabled: nothing written
+    monkeypatch.setattr(_cache, "_memory", {})
+    first = mp.integrate(system, L0, 5.0, n_save=10)
+    assert len(list(cache.iterdir())) == 2  # the initial check and the solve
+    monkeypatch.setattr(_cache, "_memory", {})
+    loaded = mp.integrate(system, L0, 5.0, n_save=10)
+    for traj in (first, loaded):
+        np.testing.assert_array_equal(traj.z, plain.z)
+        np.testing.assert_array_equal(traj.energy, plain.energy)
+        assert traj.stats["steps"] == plain.stats["steps"]
+    # other parameter values reuse the same programs and give their own (physical) answer:
+    # the free top (gain 0) follows its closed-form elliptic-function solution
+    monkeypatch.setattr(_cache, "_memory", {})
+    inertia = (12.0, 4.0, 2.0)
+    free = mp.integrate(rigid_body(inertia, 0.0), L0, 5.0, n_save=10)
+    assert len(list(cache.iterdir())) == 2
+    exact = free_top_solution(inertia, L0, free.t)
+    assert np.max(np.abs(free.z - exact)) < 1e-9
+    assert np.max(np.abs(loaded.z - exact)) > 1e-3  # a stale program would fail one of these
+
+
+def test_no_cache_flag_and_environment_write_nothing(cache, monkeypatch, capsys):
+    argv = ["simulate", "rigid-body", "--t-end", "1", "--n-save", "2", "--json"]
+    assert main(argv + ["--no-cache"]) == 0
+    assert main(["--no-cache"] + argv) == 0
+    monkeypatch.setenv(_cache.ENV_DISABLE, "1")
+    assert main(argv) == 0
+    assert not cache.exists()
+    monkeypatch.delenv(_cache.ENV_DISABLE)
+    assert main(argv) == 0
+    assert cache.exists() and any(cache.iterdir())
