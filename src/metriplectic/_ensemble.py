@@ -369,3 +369,45 @@ def integrate_ensemble(
             "rtol)"
         )
     return out
+
+
+def stack_systems(systems: list[Any]) -> tuple[Any, list[Any]]:
+    """Systems that differ only in their arrays: the shared static part and stacked leaves.
+
+    Each array leaf gets a LAST axis over the systems (the lane axis of the structure-of-arrays
+    loop), so one compiled program runs, say, both signs of the servo gain at once.
+    """
+    import equinox as eqx
+
+    from ._cache import identity
+
+    parts = [eqx.partition(s, eqx.is_array) for s in systems]
+    static = parts[0][1]
+    if any(identity(p[1]) != identity(static) for p in parts[1:]):
+        raise ValueError("systems: a batch of systems must share their functions and names")
+    leaves = [jax.tree_util.tree_leaves(p[0]) for p in parts]
+    stacked = [np.stack([np.asarray(ls[i]) for ls in leaves], axis=-1)
+               for i in range(len(leaves[0]))]
+    return static, stacked
+
+
+def lanes_field(static: Any, example: Any, stacked: list[Any]) -> Callable[[jax.Array],
+                                                                               jax.Array]:
+    """The field on ``(n, B)`` of B systems (one per lane) given by :func:`stack_systems`."""
+    import equinox as eqx
+
+    dynamic = eqx.partition(example, eqx.is_array)[0]
+    treedef = jax.tree_util.tree_structure(dynamic)
+
+    def one(z: jax.Array, leaves: list[Any]) -> jax.Array:
+        return eqx.combine(jax.tree_util.tree_unflatten(treedef, leaves), static).vector_field(z)
+
+    one_lane = [jnp.asarray(leaf)[..., 0] for leaf in stacked]
+    from ._soa import Unsupported, soa_field_lanes
+
+    try:
+        f = soa_field_lanes(one, example.dim, one_lane)
+        return lambda Z: f(Z, list(stacked))
+    except Unsupported:
+        vf = jax.vmap(one, in_axes=(1, [-1] * len(stacked)), out_axes=1)
+        return lambda Z: vf(Z, list(stacked))

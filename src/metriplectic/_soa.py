@@ -31,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.extend.core import Literal as _Literal
 
-__all__ = ["Unsupported", "soa_field"]
+__all__ = ["Unsupported", "soa_field", "soa_field_lanes"]
 
 _NUM = (int, float, bool, np.number, np.bool_)
 #: Above this many scalar entries in one intermediate the elementwise expansion is not worth it.
@@ -370,4 +370,38 @@ def soa_field(fn: Callable[[jax.Array], jax.Array], n: int, dtype: Any = jnp.flo
         return jnp.stack(rows)
 
     jax.make_jaxpr(field)(jnp.zeros((n, 2), dtype))  # a dry run: Unsupported surfaces here
+    return field
+
+
+def soa_field_lanes(fn: Callable[[jax.Array, Any], jax.Array], n: int, params: Any,
+                    dtype: Any = jnp.float64) -> Callable[[jax.Array, Any], jax.Array]:
+    """As :func:`soa_field` for ``fn(z, params)`` whose parameters differ from lane to lane.
+
+    ``params`` is an example pytree (one lane's values, for tracing); the returned
+    ``F(Z, lane_params)`` takes every leaf with an extra LAST axis of length ``B``.
+    """
+    leaves, treedef = jax.tree_util.tree_flatten(params)
+    closed = jax.make_jaxpr(lambda z, *ls: fn(z, jax.tree_util.tree_unflatten(treedef, ls)))(
+        jnp.zeros(n, dtype), *leaves)
+    if len(closed.jaxpr.outvars) != 1 or tuple(closed.out_avals[0].shape) != (n,):
+        raise Unsupported("the field must return one array of shape (n,)")
+
+    def field(Z: jax.Array, lane_params: Any) -> jax.Array:
+        lanes = Z.shape[1]
+        arg = _obj((n,))
+        for i in range(n):
+            arg[i] = Z[i]
+        args = [arg]
+        for leaf in jax.tree_util.tree_leaves(lane_params):
+            shape = tuple(leaf.shape[:-1])
+            entries = _obj(shape)
+            for idx in np.ndindex(*shape):
+                entries[idx] = leaf[idx]
+            args.append(entries)
+        (out,) = _eval(closed.jaxpr, closed.consts, args)
+        return jnp.stack([jnp.broadcast_to(jnp.asarray(out[i], dtype), (lanes,))
+                          for i in range(n)])
+
+    probe = jax.tree_util.tree_map(lambda a: jnp.zeros(jnp.shape(a) + (2,), dtype), params)
+    jax.make_jaxpr(field)(jnp.zeros((n, 2), dtype), probe)  # Unsupported surfaces here
     return field

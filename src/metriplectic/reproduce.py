@@ -3,9 +3,11 @@ r"""Reproduce Materassi & Morrison's Figures 1-12: the servo-motor relaxing to a
 The paper's table: inertias :math:`(10, 5, 1)`, gain :math:`2kC' = \pm 0.1`, and three starts
 :math:`L_0 = (1, .1, .1), (.1, 1, .1), (.1, .1, 1)`. For each of the six runs we
 
-1. integrate (default method, 8th-order Dormand-Prince at the driver's tolerances) until
-   :math:`L` is within :data:`ANGLE_TOL` = 1e-6 rad of a principal axis (an integration event);
-2. integrate again to that time with dense saving, for the figures and the diagnostics;
+1. integrate (8th-order Dormand-Prince, SciPy's DOP853 pair, at the driver's tolerances
+   rtol = atol = 1e-13) until :math:`L` is within :data:`ANGLE_TOL` = 1e-6 rad of a principal
+   axis (the first step end inside);
+2. integrate again to that time with dense saving (steps land on the saved times), for the
+   figures and the diagnostics;
 3. compare with the prediction from energy conservation alone: the final axis is the one of
    largest inertia for :math:`g > 0` (entropy :math:`L^2/2` grows) and of smallest inertia for
    :math:`g < 0`, with :math:`|L_\mathrm{final}| = \sqrt{2 I_\mathrm{axis} H_0}`.
@@ -15,6 +17,11 @@ numbers the components of :math:`L(t)`, even numbers the phase portrait in :math
 the energy ellipsoid, the final axis, start and end marked; ``summary.json``; ``report.md``; and
 ``runs/*.nc``, the trajectories, which also make an interrupted reproduction resumable: a run
 whose file is present (with matching parameters) is loaded, not recomputed.
+
+All runs still to do are integrated in ONE compiled call (both stages, the diagnostics included;
+:mod:`metriplectic._ensemble`, one lane per run with its own gain and its own step control),
+kept in the compiled-program cache, so a repeated reproduction spends its time on the figures.
+The figures use plain Unicode labels (no TeX parsing) and write SVG text as text.
 """
 
 from __future__ import annotations
@@ -29,19 +36,12 @@ from typing import Any
 
 import numpy as np
 
-from .integrate import integrate
+from .integrate import DEFAULT_ATOL, DEFAULT_RTOL
 from .io import atomic_path, atomic_write_text
 from .trajectory import Trajectory
-from .zoo.rigid_body import (
-    DEFAULT_INERTIA,
-    angular_velocity,
-    axis_angle,
-    axis_angle_jax,
-    rigid_body,
-    servo_power,
-)
+from .zoo.rigid_body import DEFAULT_INERTIA, axis_angle, rigid_body
 
-__all__ = ["ANGLE_TOL", "PAPER_RUNS", "RunResult", "reproduce", "run_case"]
+__all__ = ["ANGLE_TOL", "PAPER_RUNS", "RunResult", "reproduce", "run_case", "run_cases"]
 
 #: Stop when L is this close (rad) to its final principal axis.
 ANGLE_TOL = 1e-6
@@ -53,10 +53,6 @@ PAPER_RUNS = tuple((g, L0) for g in (0.1, -0.1) for L0 in PAPER_STARTS)
 #: The axis (1-based) to which the paper says each gain relaxes.
 PAPER_AXIS = {0.1: 1, -0.1: 3}
 N_SAVE = 20000
-
-
-def _near_axis(t: Any, L: Any, system: Any) -> Any:
-    return axis_angle_jax(L) < ANGLE_TOL
 
 
 @dataclass
@@ -75,6 +71,95 @@ def _run_path(outdir: Path, gain: float, L0: tuple[float, ...]) -> Path:
     return outdir / "runs" / f"gain{gain:+g}_L0_{tag}.nc"
 
 
+def _solve_runs(cases: list[tuple[float, tuple[float, ...]]], inertia: Any, n_save: int
+                ) -> list[tuple[Trajectory, np.ndarray, np.ndarray]]:
+    """Both stages of every case in one compiled call: ``(trajectory, power, |omega|)`` each."""
+    import jax
+    import jax.numpy as jnp
+
+    from . import _cache
+    from ._ensemble import lanes_field, solve_ensemble, stack_systems
+
+    systems = [rigid_body(inertia, g) for g, _ in cases]
+    static, stacked = stack_systems(systems)
+    example = systems[0]
+    L0 = np.array([c[1] for c in cases], dtype=float)
+    n_leaves = len(stacked)
+    frac = np.linspace(0.0, 1.0, n_save + 1)[1:]
+    frac[-1] = 1.0
+    rtol, atol = DEFAULT_RTOL, DEFAULT_ATOL
+
+    def build() -> Any:
+        import equinox as eqx
+
+        treedef = jax.tree_util.tree_structure(eqx.partition(example, eqx.is_array)[0])
+
+        def angle(Z: Any) -> Any:
+            a = jnp.abs(Z)
+            par = jnp.max(a, axis=0)
+            return jnp.arctan2(jnp.sqrt(jnp.maximum(jnp.sum(Z * Z, 0) - par * par, 0.0)), par)
+
+        def lane(leaves: list[Any], zs: Any) -> tuple:
+            sys_ = eqx.combine(jax.tree_util.tree_unflatten(treedef, leaves), static)
+            tau = sys_.dissipative_field(zs)
+            omega = zs / sys_.params["inertia"]
+            return (sys_.H(zs), sys_.S(zs), jnp.sum(tau * omega, axis=-1),
+                    jnp.sqrt(jnp.sum(omega * omega, axis=-1)))
+
+        def program(*flat: Any) -> tuple:
+            leaves, Z0 = list(flat[:n_leaves]), flat[n_leaves]
+            field = lanes_field(static, example, leaves)
+            lanes = Z0.shape[1]
+            first = solve_ensemble(field, Z0, jnp.full((lanes, 1), T_MAX), rtol=rtol,
+                                   atol=atol, stop=lambda Z: angle(Z) < ANGLE_TOL)
+            t_end = first["t_final"]
+            grid = t_end[:, None] * jnp.asarray(frac)[None, :]
+            grid = grid.at[:, -1].set(t_end)
+            dense = solve_ensemble(field, Z0, grid, rtol=rtol, atol=atol)
+            zs = jnp.concatenate([Z0.T[:, None, :], dense["zs"]], axis=1)  # (B, T, 3)
+            H, S, power, wnorm = jax.vmap(lane, in_axes=(-1, 0))(leaves, zs)
+            return (first["status"], t_end, zs, dense["steps"], dense["rejected"],
+                    dense["status"], H, S, power, wnorm)
+
+        return program
+
+    args = (*(jnp.asarray(a) for a in stacked), jnp.asarray(L0.T))
+    key = {"system": _cache.identity(static), "rtol": rtol, "atol": atol, "n_save": n_save,
+           "angle_tol": ANGLE_TOL, "t_max": T_MAX}
+    (status1, t_end, zs, steps, rejected, status2, H, S, power, wnorm) = (
+        np.asarray(a) for a in _cache.compiled("paper-runs", build, args, key)(*args))
+    out = []
+    for k, (gain, L0k) in enumerate(cases):
+        if status1[k] != 1:
+            raise RuntimeError(f"gain {gain:g}, L0 {L0k}: no axis reached within t = {T_MAX:g}")
+        if status2[k] != 0:
+            raise RuntimeError(f"gain {gain:g}, L0 {L0k}: the dense run stopped early")
+        t = t_end[k] * np.concatenate([[0.0], frac])
+        traj = Trajectory(
+            t=t, z=zs[k], energy=H[k], entropy=S[k], names=systems[k].names, method="dop853",
+            system=systems[k].name,
+            params={key: np.asarray(v).tolist() for key, v in systems[k].params.items()},
+            stats={"steps": int(steps[k]), "rejected_steps": int(rejected[k]), "rtol": rtol,
+                   "atol": atol},
+        )
+        out.append((traj, power[k], wnorm[k]))
+    return out
+
+
+def _load_run(path: Path | None, gain: float, L0: tuple[float, ...], inertia: Any,
+              n_save: int) -> Trajectory | None:
+    if path is None or not path.exists():
+        return None
+    try:
+        traj = Trajectory.load(path)
+        ok = traj.params.get("inertia") == list(map(float, inertia)) and math.isclose(
+            traj.params.get("k", -1.0), abs(gain)
+        ) and np.allclose(traj.z[0], np.asarray(L0, dtype=float)) and len(traj.t) == n_save + 1
+        return traj if ok else None
+    except Exception:  # a corrupt or foreign file is recomputed, never trusted
+        return None
+
+
 def run_case(
     gain: float,
     L0: tuple[float, float, float],
@@ -84,27 +169,54 @@ def run_case(
     cache: Path | None = None,
 ) -> RunResult:
     """Integrate one run until L is within :data:`ANGLE_TOL` of an axis and summarise it."""
-    system = rigid_body(inertia, gain)
-    L0a = np.asarray(L0, dtype=float)
-    traj: Trajectory | None = None
-    if cache is not None and cache.exists():
-        try:
-            traj = Trajectory.load(cache)
-            ok = traj.params.get("inertia") == list(map(float, inertia)) and math.isclose(
-                traj.params.get("k", -1.0), abs(gain)
-            ) and np.allclose(traj.z[0], L0a) and len(traj.t) == n_save + 1
-            if not ok:
-                traj = None
-        except Exception:  # a corrupt or foreign file is recomputed, never trusted
-            traj = None
-    if traj is None:
-        first = integrate(system, L0a, T_MAX, n_save=1, event=_near_axis)
-        t_end = float(first.stats["t_final"])
-        if t_end >= T_MAX:
-            raise RuntimeError(f"gain {gain:g}, L0 {L0}: no axis reached within t = {T_MAX:g}")
-        traj = integrate(system, L0a, t_end, n_save=n_save)
-        if cache is not None:
-            traj.save(cache)
+    return run_cases([(gain, tuple(L0))], inertia, n_save=n_save,
+                     cache=None if cache is None else [cache])[0]
+
+
+def run_cases(
+    cases: list[tuple[float, tuple[float, ...]]],
+    inertia: Any = DEFAULT_INERTIA,
+    *,
+    n_save: int = N_SAVE,
+    cache: list[Path] | None = None,
+) -> list[RunResult]:
+    """Several runs at once: those not found in ``cache`` are integrated in one compiled call."""
+    loaded = [_load_run(None if cache is None else cache[k], g, L0, inertia, n_save)
+              for k, (g, L0) in enumerate(cases)]
+    todo = [k for k, traj in enumerate(loaded) if traj is None]
+    fresh = dict(zip(todo, _solve_runs([cases[k] for k in todo], inertia, n_save))) if todo \
+        else {}
+    results = []
+    for k, (gain, L0) in enumerate(cases):
+        if k in fresh:
+            traj, power, wnorm = fresh[k]
+            if cache is not None:
+                traj.save(cache[k])
+        else:
+            traj = loaded[k]
+            assert traj is not None
+            power, wnorm = _diagnostics(gain, inertia, traj.z)
+        results.append(_summarise(gain, tuple(L0), inertia, traj, power, wnorm))
+    return results
+
+
+def _diagnostics(gain: float, inertia: Any, L: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Servo power and |omega| along a loaded run (the system's own field, compiled once)."""
+    from ._cache import call_on_system
+
+    def fn(sys_: Any, zs: Any) -> tuple:
+        import jax.numpy as jnp
+
+        omega = zs / sys_.params["inertia"]
+        return (jnp.sum(sys_.dissipative_field(zs) * omega, axis=-1),
+                jnp.sqrt(jnp.sum(omega * omega, axis=-1)))
+
+    power, wnorm = call_on_system("servo-power", fn, rigid_body(inertia, gain), L)
+    return np.asarray(power), np.asarray(wnorm)
+
+
+def _summarise(gain: float, L0: tuple[float, ...], inertia: Any, traj: Trajectory,
+               power: np.ndarray, wnorm: np.ndarray) -> RunResult:
     t_end = float(traj.t[-1])
     L = traj.z
     angle, axis_idx = axis_angle(L)
@@ -116,9 +228,7 @@ def run_case(
     t1deg = first_crossing(traj.t, angle, math.radians(1.0))
     t_tol = first_crossing(traj.t, angle, ANGLE_TOL)
     dS = np.diff(traj.entropy)
-    power = np.asarray(servo_power(system, L))
-    omega = np.asarray(angular_velocity(system, L))
-    power_scale = float(np.max(np.linalg.norm(omega, axis=1) ** 2 * np.linalg.norm(L, axis=1)))
+    power_scale = float(np.max(wnorm ** 2 * np.linalg.norm(L, axis=1)))
     summary = {
         "gain": gain,
         "L0": list(L0),
@@ -160,66 +270,103 @@ def first_crossing(t: np.ndarray, angle: np.ndarray, threshold: float) -> float:
 
 
 # ----------------------------------------------------------------------------- figures
-def _figure_time_series(res: RunResult, number: int, inertia: Any, path: Path) -> None:
+_SUB = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
+#: Plain-text labels: TeX parsing (matplotlib's mathtext) was most of the figures' cost.
+_STYLE = {"svg.fonttype": "none", "path.simplify": True, "path.simplify_threshold": 0.5,
+          "agg.path.chunksize": 20000}
+
+
+def _pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.0, 4.2), constrained_layout=True)
-    for i, color in enumerate(("tab:blue", "tab:orange", "tab:green")):
-        ax.plot(res.traj.t, res.traj.z[:, i], lw=0.8, color=color, label=f"$L_{i + 1}$")
-    ax.axhline(0, color="0.6", lw=0.5)
-    ax.set_xlabel("time $t$ (arbitrary units)")
-    ax.set_ylabel("body angular momentum $L_i(t)$")
-    L0 = ", ".join(f"{v:g}" for v in res.L0)
-    ax.set_title(f"Figure {number}: $2kC' = {res.gain:g}$, $L(0) = ({L0})$, "
-                 f"$I = {tuple(float(v) for v in inertia)}$", fontsize=10)
-    ax.legend(loc="best", frameon=False)
-    _save(fig, path)
+    return plt
+
+
+def _fmt_L0(L0: Any) -> str:
+    return "(" + ", ".join(f"{v:g}" for v in L0) + ")"
+
+
+def _envelope(t: np.ndarray, y: np.ndarray, columns: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per pixel column, the first, lowest, highest and last sample (same picture, fewer points).
+
+    A line drawn through these touches every pixel the full line touches within a column, so
+    the raster is unchanged; used only where the samples outnumber the pixel columns.
+    """
+    n = len(t)
+    if n <= 4 * columns:
+        return t, y
+    edges = np.linspace(0, n, columns + 1).astype(int)
+    keep = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        if hi <= lo:
+            continue
+        seg = y[lo:hi]
+        keep.extend(sorted({lo, hi - 1, lo + int(np.argmin(seg)), lo + int(np.argmax(seg))}))
+    idx = np.asarray(keep)
+    return t[idx], y[idx]
+
+
+def _figure_time_series(res: RunResult, number: int, inertia: Any, path: Path) -> None:
+    plt = _pyplot()
+    with plt.rc_context(_STYLE):
+        fig, ax = plt.subplots(figsize=(7.0, 4.2))
+        columns = int(fig.get_figwidth() * 150)
+        for i, color in enumerate(("tab:blue", "tab:orange", "tab:green")):
+            t, y = _envelope(res.traj.t, res.traj.z[:, i], columns)
+            ax.plot(t, y, lw=0.8, color=color, label=f"L{i + 1}".translate(_SUB))
+        ax.axhline(0, color="0.6", lw=0.5)
+        ax.set_xlabel("time t (arbitrary units)")
+        ax.set_ylabel("body angular momentum Lᵢ(t)")
+        ax.set_title(f"Figure {number}: 2kC′ = {res.gain:g}, L(0) = {_fmt_L0(res.L0)}, "
+                     f"I = {_fmt_L0(inertia)}", fontsize=10)
+        ax.legend(loc="best", frameon=False)
+        fig.subplots_adjust(left=0.1, right=0.97, bottom=0.12, top=0.92)
+        _save(fig, path)
 
 
 def _figure_phase(res: RunResult, number: int, inertia: Any, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     I = np.asarray(inertia, dtype=float)
     H0 = float(res.traj.energy[0])
-    fig = plt.figure(figsize=(6.0, 5.6), constrained_layout=True)
-    ax = fig.add_subplot(projection="3d")
-    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 41), np.linspace(0, np.pi, 21))
-    a = np.sqrt(2 * I * H0)  # semi-axes of the energy ellipsoid H(L) = H0
-    ax.plot_wireframe(a[0] * np.cos(u) * np.sin(v), a[1] * np.sin(u) * np.sin(v),
-                      a[2] * np.cos(v), color="0.75", lw=0.3, label="energy ellipsoid $H = H_0$")
-    L = res.traj.z
-    ax.plot(L[:, 0], L[:, 1], L[:, 2], lw=0.6, color="tab:blue", label="$L(t)$")
-    axis = res.summary["axis"] - 1
-    e = np.zeros(3)
-    e[axis] = 1.2 * a[axis]
-    ax.plot([-e[0], e[0]], [-e[1], e[1]], [-e[2], e[2]], color="tab:red", lw=1.2,
-            label=f"final axis $e_{axis + 1}$")
-    ax.scatter(*L[0], color="tab:green", s=30, label="start", depthshade=False)
-    ax.scatter(*L[-1], color="black", marker="X", s=40, label="end", depthshade=False)
-    ax.set_xlabel("$L_1$")
-    ax.set_ylabel("$L_2$")
-    ax.set_zlabel("$L_3$")
-    ax.set_box_aspect(a)
-    L0 = ", ".join(f"{v:g}" for v in res.L0)
-    ax.set_title(f"Figure {number}: phase portrait, $2kC' = {res.gain:g}$, $L(0) = ({L0})$",
-                 fontsize=10)
-    ax.legend(loc="upper left", fontsize=8, frameon=False)
-    _save(fig, path)
+    with plt.rc_context(_STYLE):
+        fig = plt.figure(figsize=(6.0, 5.6))
+        ax = fig.add_subplot(projection="3d")
+        u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 41), np.linspace(0, np.pi, 21))
+        a = np.sqrt(2 * I * H0)  # semi-axes of the energy ellipsoid H(L) = H0
+        ax.plot_wireframe(a[0] * np.cos(u) * np.sin(v), a[1] * np.sin(u) * np.sin(v),
+                          a[2] * np.cos(v), color="0.75", lw=0.3,
+                          label="energy ellipsoid H = H₀")
+        L = res.traj.z
+        ax.plot(L[:, 0], L[:, 1], L[:, 2], lw=0.6, color="tab:blue", label="L(t)")
+        axis = res.summary["axis"] - 1
+        e = np.zeros(3)
+        e[axis] = 1.2 * a[axis]
+        ax.plot([-e[0], e[0]], [-e[1], e[1]], [-e[2], e[2]], color="tab:red", lw=1.2,
+                label=f"final axis e{axis + 1}".translate(_SUB))
+        ax.scatter(*L[0], color="tab:green", s=30, label="start", depthshade=False)
+        ax.scatter(*L[-1], color="black", marker="X", s=40, label="end", depthshade=False)
+        ax.set_xlabel("L₁")
+        ax.set_ylabel("L₂")
+        ax.set_zlabel("L₃")
+        ax.set_box_aspect(a)
+        ax.set_title(f"Figure {number}: phase portrait, 2kC′ = {res.gain:g}, "
+                     f"L(0) = {_fmt_L0(res.L0)}", fontsize=10)
+        ax.legend(loc="upper left", fontsize=8, frameon=False)
+        fig.subplots_adjust(left=0.0, right=0.88, bottom=0.04, top=0.95)
+        _save(fig, path)
 
 
 def _save(fig: Any, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     for suffix in (".png", ".svg"):
         target = path.with_suffix(suffix)
         with atomic_path(target) as tmp:
-            fig.savefig(tmp, format=suffix[1:], dpi=150)
+            # fast zlib level: the PNGs are a few percent larger, written several times faster
+            extra = {"pil_kwargs": {"compress_level": 1}} if suffix == ".png" else {}
+            fig.savefig(tmp, format=suffix[1:], dpi=150, **extra)
     plt.close(fig)
 
 
@@ -228,8 +375,9 @@ def _report(results: list[RunResult], inertia: Any, extra: list[str], wall: floa
     lines = [
         "# Reproduction of Materassi & Morrison, Figures 1-12",
         "",
-        f"Inertias I = {tuple(float(v) for v in inertia)}; each run integrated with the default "
-        f"8th-order Dormand-Prince method until L is within {ANGLE_TOL:g} rad of a principal "
+        f"Inertias I = {tuple(float(v) for v in inertia)}; each run integrated with the "
+        f"8th-order Dormand-Prince pair (DOP853, rtol = atol = {DEFAULT_RTOL:g}) until L is "
+        f"within {ANGLE_TOL:g} rad of a principal "
         "axis. The predicted final state uses energy conservation alone: "
         "|L_final| = sqrt(2 I_axis H0) on the axis of largest inertia for 2kC' > 0 "
         "(the entropy L^2/2 grows) and of smallest inertia for 2kC' < 0.",
@@ -286,6 +434,11 @@ def _report(results: list[RunResult], inertia: Any, extra: list[str], wall: floa
     return "\n".join(lines)
 
 
+def _figure_pair(res: RunResult, k: int, inertia: Any, out: Path) -> None:
+    _figure_time_series(res, 2 * k + 1, inertia, out / f"figure{2 * k + 1:02d}")
+    _figure_phase(res, 2 * k + 2, inertia, out / f"figure{2 * k + 2:02d}")
+
+
 def reproduce(
     outdir: str | Path,
     *,
@@ -294,18 +447,21 @@ def reproduce(
     progress: Callable[[str], None] | None = None,
     extra_figures: Callable[[Path], list[str]] | None = None,
 ) -> dict[str, Any]:
-    """Run the paper's six cases, write the figures, ``summary.json`` and ``report.md``."""
+    """Run the paper's six cases, write the figures, ``summary.json`` and ``report.md``.
+
+    (Drawing the figures in two worker processes was measured and rejected: on a busy
+    two-core machine the workers' own imports cost more than the drawing they share.)
+    """
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    results = []
     say = progress or (lambda msg: None)
-    for k, (gain, L0) in enumerate(PAPER_RUNS):
-        say(f"run {k + 1}/6: 2kC' = {gain:+g}, L0 = {L0}")
-        res = run_case(gain, L0, inertia, n_save=n_save, cache=_run_path(out, gain, L0))
-        _figure_time_series(res, 2 * k + 1, inertia, out / f"figure{2 * k + 1:02d}")
-        _figure_phase(res, 2 * k + 2, inertia, out / f"figure{2 * k + 2:02d}")
-        results.append(res)
+    say("the six runs (one compiled call)")
+    results = run_cases(list(PAPER_RUNS), inertia, n_save=n_save,
+                        cache=[_run_path(out, gain, L0) for gain, L0 in PAPER_RUNS])
+    for k, res in enumerate(results):
+        say(f"figures {2 * k + 1} and {2 * k + 2}: 2kC' = {res.gain:+g}, L0 = {res.L0}")
+        _figure_pair(res, k, inertia, out)
     extra: list[str] = []
     if extra_figures is not None:
         say("canonical variables: the limit cycle")
