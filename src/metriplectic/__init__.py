@@ -26,6 +26,8 @@ if TYPE_CHECKING:  # the eager imports, for type checkers and readers
     from .checks import StructureReport, check_structure
     from .integrate import IntegrationError, integrate
     from .integrators.methods import METHODS, Method, get_method
+    from .operators import Operator
+    from .state import StateLayout
     from .system import MetriplecticSystem, Observable
     from .trajectory import Trajectory
 
@@ -45,6 +47,8 @@ _EXPORTS: dict[str, str] = {
     "METHODS": ".integrators.methods",
     "Method": ".integrators.methods",
     "get_method": ".integrators.methods",
+    "Operator": ".operators",
+    "StateLayout": ".state",
     "MetriplecticSystem": ".system",
     "Observable": ".system",
     "Trajectory": ".trajectory",
@@ -57,6 +61,8 @@ __all__ = [
     "Method",
     "MetriplecticSystem",
     "Observable",
+    "Operator",
+    "StateLayout",
     "StructureReport",
     "Trajectory",
     "__version__",

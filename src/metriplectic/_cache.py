@@ -38,6 +38,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 __all__ = ["ENV_DIR", "ENV_DISABLE", "cache_dir", "compiled", "enabled", "identity",
            "set_enabled"]
 
@@ -105,8 +107,6 @@ def _code(code: types.CodeType, h: Any) -> None:
 
 def _feed(obj: Any, h: Any, depth: int) -> None:
     """Feed a stable description of ``obj`` (functions by their code, arrays by value) to ``h``."""
-    import numpy as np
-
     if depth > 12:
         h.update(b"<deep>")
         return
@@ -146,7 +146,7 @@ def _feed(obj: Any, h: Any, depth: int) -> None:
         for f in dataclasses.fields(obj):
             h.update(f.name.encode())
             _feed(getattr(obj, f.name, None), h, depth + 1)
-    elif hasattr(obj, "shape") and hasattr(obj, "dtype"):
+    elif _is_array(obj):
         arr = np.asarray(obj)
         h.update(f"array{arr.shape}{arr.dtype}".encode())
         h.update(arr.tobytes())
@@ -155,11 +155,26 @@ def _feed(obj: Any, h: Any, depth: int) -> None:
     elif isinstance(obj, (type, types.ModuleType, types.BuiltinFunctionType)):
         h.update(f"{type(obj).__name__} {getattr(obj, '__module__', '')}."
                  f"{getattr(obj, '__qualname__', getattr(obj, '__name__', ''))}".encode())
-    elif callable(obj):  # a callable object: its class and its state
-        h.update(f"callable {type(obj).__module__}.{type(obj).__qualname__}".encode())
-        _feed(getattr(obj, "__dict__", {}), h, depth + 1)
-    else:
-        h.update(f"{type(obj).__module__}.{type(obj).__qualname__} {obj!r}".encode())
+    else:  # any other object: its class and its state (a repr may hold a memory address)
+        h.update(f"object {type(obj).__module__}.{type(obj).__qualname__}".encode())
+        state = getattr(obj, "__dict__", None)
+        if state is None and hasattr(type(obj), "__slots__"):
+            state = {k: getattr(obj, k, None) for k in type(obj).__slots__}
+        if state is not None:
+            _feed(dict(state), h, depth + 1)
+        else:
+            h.update(repr(obj).encode())
+
+
+def _is_array(obj: Any) -> bool:
+    if isinstance(obj, (np.ndarray, np.generic)):
+        return True
+    try:
+        import jax
+
+        return isinstance(obj, jax.Array)
+    except ImportError:  # pragma: no cover
+        return False
 
 
 def identity(obj: Any) -> str:
@@ -188,8 +203,6 @@ def _environment() -> dict[str, str]:
 
 
 def _signature(args: tuple[Any, ...]) -> list[str]:
-    import numpy as np
-
     return [f"{np.shape(a)}:{np.dtype(getattr(a, 'dtype', None) or np.result_type(a))}"
             for a in args]
 
