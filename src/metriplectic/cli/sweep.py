@@ -6,7 +6,15 @@ import argparse
 import sys
 from typing import Any
 
-from ._common import UsageError, emit_json, finite_float, positive_float, positive_int
+from ._common import (
+    UsageError,
+    check_out_dir,
+    check_out_file,
+    emit_json,
+    finite_float,
+    positive_float,
+    positive_int,
+)
 
 
 def add_parser(sub: Any) -> None:
@@ -47,8 +55,8 @@ def add_parser(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.name != "rigid-body":
         raise UsageError(f"NAME: only rigid-body can be swept; got {args.name!r}")
-    if args.out is not None and not args.out.endswith(".nc"):
-        raise UsageError(f"--out: expected a NetCDF file name ending in .nc; got {args.out!r}")
+    check_out_file(args.out, "--out", (".nc",))  # before the run: bad paths fail at once
+    check_out_dir(args.plot, "--plot")
     if args.scheduler is not None:
         try:
             import distributed  # noqa: F401
