@@ -1,0 +1,238 @@
+"""Set up a case as particles, integrate it, and collect the observables the command line reports.
+
+:func:`setup` places one particle per cell centre; :func:`simulate` runs the discrete-gradient
+scheme or an explicit diffrax method and returns a :class:`LandauResult` with the saved
+velocities, the invariants, both entropies, moments and, where the case has one, the errors
+against the exact density.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._jax import enable_x64
+from .cases import Case, get_case
+from .entropy import ENTROPIES, Grid, blob_density, f_log_f, make_entropy
+from .kernel import apply_metric
+from .step import EXPLICIT, make_dg_advance, solve_explicit
+
+enable_x64()
+
+__all__ = ["METHODS", "LandauProblem", "LandauResult", "setup", "simulate"]
+
+METHODS = ("discrete-gradient", *EXPLICIT)
+
+
+@dataclass
+class LandauProblem:
+    """Particles of one case: initial velocities ``v0`` (N, d), weights ``w``, the grid, eps."""
+
+    case: Case
+    n: int
+    grid: Grid
+    v0: np.ndarray
+    w: np.ndarray
+    eps: float
+    entropy: str = "blob"
+    moments: bool = True  # use the O(N) moment path for gamma = 0
+    tile: int = 256
+
+    def apply_G(self, v: jax.Array, u: jax.Array) -> jax.Array:
+        return apply_metric(v, u, jnp.asarray(self.w), self.case.C, self.case.gamma, self.tile,
+                            self.moments)
+
+    def S(self, v: jax.Array) -> jax.Array:
+        return make_entropy(self.entropy, jnp.asarray(self.w), self.grid, self.eps)(v)
+
+    def H(self, v: jax.Array) -> jax.Array:
+        return 0.5 * jnp.sum(jnp.asarray(self.w)[:, None] * v * v)
+
+    def P(self, v: jax.Array) -> jax.Array:
+        return jnp.sum(jnp.asarray(self.w)[:, None] * v, axis=0)
+
+    def field(self, v: jax.Array) -> jax.Array:
+        """:math:`\\dot v = \\mathsf G(v)\\nabla S(v)`."""
+        return self.apply_G(v, jax.grad(self.S)(v))
+
+    def density(self, v: np.ndarray) -> np.ndarray:
+        """:math:`\\tilde f` on the cell centres, shape ``(n,)*d``."""
+        return np.asarray(blob_density(jnp.asarray(v), jnp.asarray(self.w), self.grid, self.eps))
+
+
+def setup(case: str | Case, n: int | None = None, entropy: str = "blob", moments: bool = True,
+          tile: int = 256) -> LandauProblem:
+    """One particle per cell centre of the case's box, weight :math:`h^d f_0`."""
+    c = get_case(case) if isinstance(case, str) else case
+    n = c.n if n is None else int(n)
+    if n < 2:
+        raise ValueError(f"--n: expected at least 2 cells per direction; got {n}")
+    if entropy not in ENTROPIES:
+        raise ValueError(f"--entropy: unknown {entropy!r}; valid: {list(ENTROPIES)}")
+    grid = Grid(c.lo, c.hi, n, c.d)
+    v = grid.points()
+    w = grid.volume * c.f0(v)
+    keep = w > 0  # weights must be positive (the metric divides by them)
+    return LandauProblem(c, n, grid, v[keep], w[keep], c.eps(grid.h), entropy, moments, tile)
+
+
+@dataclass
+class LandauResult:
+    """Saved times, velocities (T, N, d) and observables of one run."""
+
+    problem: LandauProblem
+    method: str
+    dt: float
+    t: np.ndarray
+    v: np.ndarray
+    obs: dict[str, np.ndarray]
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        p = self.problem
+        out: dict[str, Any] = {
+            "case": p.case.name, "d": p.case.d, "n": p.n, "particles": int(p.w.size),
+            "method": self.method, "dt": self.dt, "entropy_kind": p.entropy,
+            "C": p.case.C, "gamma": p.case.gamma, "eps": p.eps, "h": p.grid.h,
+            "t": self.t,
+        }
+        out.update(self.obs)
+        out["stats"] = self.stats
+        return out
+
+    def to_dataset(self) -> Any:
+        import xarray as xr
+
+        p = self.problem
+        dims_t = ("time",)
+        data = {"velocity": (("time", "particle", "component"), self.v),
+                "weight": (("particle",), p.w)}
+        for k, val in self.obs.items():
+            val = np.asarray(val)
+            if k.endswith("_max") or val.ndim == 0:
+                continue
+            extra = tuple(f"{k}_{i}" for i in range(val.ndim - 1))
+            data[k] = (dims_t + extra, val)
+        attrs = {"case": p.case.name, "method": self.method, "dt": self.dt, "n": p.n,
+                 "C": p.case.C, "gamma": p.case.gamma, "eps": p.eps, "entropy_kind": p.entropy,
+                 "lo": p.case.lo, "hi": p.case.hi}
+        attrs.update({k: float(v) for k, v in self.obs.items() if k.endswith("_max")})
+        return xr.Dataset(data, coords={"time": self.t}, attrs=attrs)
+
+
+def observables(p: LandauProblem, ts: np.ndarray, vs: np.ndarray) -> dict[str, np.ndarray]:
+    """Invariants, entropies, moments and exact-solution errors at every saved state."""
+    w = jnp.asarray(p.w)
+    S = jax.jit(p.S)
+    flogf = jax.jit(lambda v: f_log_f(v, w, p.grid, p.eps))
+    c = p.case
+    pts = p.grid.points()
+    o: dict[str, list] = {k: [] for k in ("mass", "momentum", "energy", "entropy", "f_log_f",
+                                          "fourth_moment", "covariance")}
+    ex: dict[str, list] = {k: [] for k in ("fourth_moment_exact", "l2_error", "l1_error",
+                                           "linf_error", "covariance_exact",
+                                           "maxwellian_l2_distance")}
+    for t, v in zip(ts, vs):
+        m = float(p.w.sum())
+        mom = p.w @ v
+        r2 = np.sum(v * v, axis=1)
+        mean = mom / m
+        dv = v - mean
+        o["mass"].append(m)
+        o["momentum"].append(mom)
+        o["energy"].append(0.5 * float(p.w @ r2))
+        o["entropy"].append(float(S(jnp.asarray(v))))
+        o["f_log_f"].append(float(flogf(jnp.asarray(v))))
+        o["fourth_moment"].append(float(p.w @ (r2 * r2)))
+        o["covariance"].append((p.w[:, None] * dv).T @ dv / m)
+        ft = p.density(v).ravel()
+        if c.exact is not None:
+            fe = c.exact(float(t), pts)
+            ex["l2_error"].append(math.sqrt(np.sum((ft - fe) ** 2) / np.sum(fe ** 2)))
+            ex["l1_error"].append(np.sum(np.abs(ft - fe)) / np.sum(np.abs(fe)))
+            ex["linf_error"].append(np.max(np.abs(ft - fe)) / np.max(np.abs(fe)))
+        if c.fourth_moment is not None:
+            ex["fourth_moment_exact"].append(c.fourth_moment(float(t)))
+        if c.covariance is not None:
+            ex["covariance_exact"].append(c.covariance(float(t) - c.t0, np.diag(c.cov0), 1.0))
+        if c.equilibrium:
+            T = np.trace(o["covariance"][-1]) / c.d
+            fm = m * np.exp(-np.sum((pts - mean) ** 2, axis=1) / (2 * T)) / (2 * np.pi * T) ** (
+                c.d / 2)
+            ex["maxwellian_l2_distance"].append(
+                math.sqrt(np.sum((ft - fm) ** 2) / np.sum(fm ** 2)))
+    out = {k: np.asarray(val) for k, val in o.items()}
+    out.update({k: np.asarray(val) for k, val in ex.items() if val})
+    e0, p0 = out["energy"][0], out["momentum"][0]
+    out["energy_error"] = np.abs(out["energy"] - e0) / abs(e0)
+    # momentum is ~0 here: measure it against the no-cancellation scale sum_i w_i |v_i|
+    pscale = float(p.w @ np.linalg.norm(vs[0], axis=1))
+    out["momentum_error"] = np.max(np.abs(out["momentum"] - p0), axis=1) / pscale
+    out["energy_error_max"] = np.asarray(out["energy_error"].max())
+    out["momentum_error_max"] = np.asarray(out["momentum_error"].max())
+    return out
+
+
+def _check_run(c: Case, dt: float, t_end: float, n_save: int) -> int:
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"--dt: expected a positive step; got {dt}")
+    if not (math.isfinite(t_end) and t_end > c.t0):
+        raise ValueError(f"--t-end: expected a final time after the case's start t0 = {c.t0:g};"
+                         f" got {t_end}")
+    if n_save < 2:
+        raise ValueError(f"--n-save: expected at least 2 saved times; got {n_save}")
+    n_steps = int(round((t_end - c.t0) / dt))
+    if n_steps < 1 or abs(n_steps * dt - (t_end - c.t0)) > 1e-9 * max(1.0, t_end):
+        raise ValueError(f"--dt: (t_end - t0) = {t_end - c.t0:g} must be a whole number of "
+                         f"steps dt = {dt:g}")
+    return n_steps
+
+
+def simulate(problem: LandauProblem, method: str = "discrete-gradient", dt: float = 0.01,
+             t_end: float | None = None, n_save: int = 11) -> LandauResult:
+    """Integrate from the case's t0 to ``t_end`` with fixed step ``dt``, saving ``n_save``
+    evenly spaced states (rounded to whole steps)."""
+    c = problem.case
+    t_end = c.t_end if t_end is None else float(t_end)
+    if method not in METHODS:
+        raise ValueError(f"--method: unknown {method!r}; valid: {list(METHODS)}")
+    n_steps = _check_run(c, dt, t_end, n_save)
+    idx = np.unique(np.round(np.linspace(0, n_steps, min(n_save, n_steps + 1))).astype(int))
+    ts = c.t0 + idx * dt
+    v = jnp.asarray(problem.v0)
+    t_start = time.perf_counter()
+    stats: dict[str, Any] = {"steps": n_steps}
+    if method == "discrete-gradient":
+        advance = make_dg_advance(problem.apply_G, problem.S, problem.H, problem.P,
+                                  jnp.asarray(problem.w))
+        vs = [np.asarray(v)]
+        acc = {"newton": 0, "newton_max": 0, "delta_max": 0.0, "dS_min": math.inf,
+               "dH_max": 0.0, "dP_max": 0.0}
+        for k in np.diff(idx):
+            v, st = advance(v, jnp.asarray(dt), int(k))
+            st = jax.device_get(st)
+            acc["newton"] += int(st["newton"])
+            acc["newton_max"] = max(acc["newton_max"], int(st["newton_max"]))
+            for key, fn in (("delta_max", max), ("dS_min", min), ("dH_max", max),
+                            ("dP_max", max)):
+                acc[key] = fn(acc[key], float(st[key]))
+            vs.append(np.asarray(v))
+            if not np.all(np.isfinite(vs[-1])):
+                raise RuntimeError("discrete-gradient: the state became non-finite; "
+                                   "reduce --dt")
+        if acc["delta_max"] > 1e-8:
+            raise RuntimeError(f"discrete-gradient: Newton did not converge (last correction "
+                               f"{acc['delta_max']:.1e} of max|v|); reduce --dt")
+        stats.update(acc)
+        stats["newton_mean"] = acc["newton"] / n_steps
+        vs = np.stack(vs)
+    else:
+        vs = np.asarray(solve_explicit(problem.field, v, c.t0, jnp.asarray(ts), dt, method))
+    stats["wall_time_s"] = time.perf_counter() - t_start
+    return LandauResult(problem, method, dt, ts, vs, observables(problem, ts, vs), stats)
