@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -28,6 +29,9 @@ enable_x64()
 __all__ = ["METHODS", "LandauProblem", "LandauResult", "setup", "simulate"]
 
 METHODS = ("discrete-gradient", *EXPLICIT)
+
+#: compiled discrete-gradient steppers, by problem key (a run of the same set-up reuses them)
+_ADVANCE: dict[tuple, Any] = {}
 
 
 @dataclass
@@ -60,6 +64,27 @@ class LandauProblem:
     def field(self, v: jax.Array) -> jax.Array:
         """:math:`\\dot v = \\mathsf G(v)\\nabla S(v)`."""
         return self.apply_G(v, jax.grad(self.S)(v))
+
+    def compiled(self, name: str) -> Callable[..., Any]:
+        """A compiled observable (``"S"``, ``"f_log_f"``, ``"field"``), once per key."""
+        k = (*self.key, name)
+        if k not in _ADVANCE:
+            w = jnp.asarray(self.w)
+            fn = {"S": self.S, "field": self.field,
+                  "f_log_f": lambda v: f_log_f(v, w, self.grid, self.eps)}[name]
+            _ADVANCE[k] = jax.jit(fn)
+        return _ADVANCE[k]
+
+    @property
+    def key(self) -> tuple:
+        """What fixes the compiled functions: two problems with equal keys share them."""
+        return (self.case.name, self.n, self.entropy, self.moments, self.tile)
+
+    def dg_advance(self) -> Callable[..., Any]:
+        """The discrete-gradient ``advance(v, dt, k)`` of this problem, compiled once per key."""
+        if self.key not in _ADVANCE:
+            _ADVANCE[self.key] = make_dg_advance(self.apply_G, self.S, jnp.asarray(self.w))
+        return _ADVANCE[self.key]
 
     def density(self, v: np.ndarray) -> np.ndarray:
         """:math:`\\tilde f` on the cell centres, shape ``(n,)*d``."""
@@ -128,9 +153,7 @@ class LandauResult:
 
 def observables(p: LandauProblem, ts: np.ndarray, vs: np.ndarray) -> dict[str, np.ndarray]:
     """Invariants, entropies, moments and exact-solution errors at every saved state."""
-    w = jnp.asarray(p.w)
-    S = jax.jit(p.S)
-    flogf = jax.jit(lambda v: f_log_f(v, w, p.grid, p.eps))
+    S, flogf = p.compiled("S"), p.compiled("f_log_f")
     c = p.case
     pts = p.grid.points()
     o: dict[str, list] = {k: [] for k in ("mass", "momentum", "energy", "entropy", "f_log_f",
@@ -209,19 +232,15 @@ def simulate(problem: LandauProblem, method: str = "discrete-gradient", dt: floa
     t_start = time.perf_counter()
     stats: dict[str, Any] = {"steps": n_steps}
     if method == "discrete-gradient":
-        advance = make_dg_advance(problem.apply_G, problem.S, problem.H, problem.P,
-                                  jnp.asarray(problem.w))
+        advance = problem.dg_advance()
         vs = [np.asarray(v)]
-        acc = {"newton": 0, "newton_max": 0, "delta_max": 0.0, "dS_min": math.inf,
-               "dH_max": 0.0, "dP_max": 0.0}
+        acc: dict[str, Any] = {}
         for k in np.diff(idx):
-            v, st = advance(v, jnp.asarray(dt), int(k))
-            st = jax.device_get(st)
-            acc["newton"] += int(st["newton"])
-            acc["newton_max"] = max(acc["newton_max"], int(st["newton_max"]))
-            for key, fn in (("delta_max", max), ("dS_min", min), ("dH_max", max),
-                            ("dP_max", max)):
-                acc[key] = fn(acc[key], float(st[key]))
+            v, st = advance(v, dt, int(k))
+            for key, val in st.items():
+                fn = min if key == "dS_min" else (max if key.endswith("_max") else
+                                                  (lambda a, b: a + b))
+                acc[key] = fn(acc[key], val) if key in acc else val
             vs.append(np.asarray(v))
             if not np.all(np.isfinite(vs[-1])):
                 raise RuntimeError("discrete-gradient: the state became non-finite; "
@@ -231,8 +250,10 @@ def simulate(problem: LandauProblem, method: str = "discrete-gradient", dt: floa
                                f"{acc['delta_max']:.1e} of max|v|); reduce --dt")
         stats.update(acc)
         stats["newton_mean"] = acc["newton"] / n_steps
+        stats["gmres_mean"] = acc["gmres"] / n_steps
         vs = np.stack(vs)
     else:
-        vs = np.asarray(solve_explicit(problem.field, v, c.t0, jnp.asarray(ts), dt, method))
+        vs = np.asarray(solve_explicit(problem.compiled("field"), v, c.t0, jnp.asarray(ts), dt,
+                                       method))
     stats["wall_time_s"] = time.perf_counter() - t_start
     return LandauResult(problem, method, dt, ts, vs, observables(problem, ts, vs), stats)

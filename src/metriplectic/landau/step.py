@@ -27,7 +27,8 @@ set-up at :math:`\Delta t = 0.01` is beyond that (the tail particles, where
 :math:`\log\tilde f` is steep, set it). Newton-Krylov is used instead: each Newton correction
 solves :math:`R'(v^1)\,\delta = -R(v^1)` by restarted GMRES on Jacobian-vector products
 (:func:`jax.jvp` of :math:`R`, recomputed per product so that memory stays O(N)), starting from
-the explicit Euler predictor, until the correction is at the rounding level of :math:`v`.
+the explicit Euler predictor, until the correction is at the rounding level of :math:`v`
+(typically three to four corrections of ten to twenty products each at :math:`\Delta t = 0.01`).
 
 **Explicit methods** (diffrax, fixed step) integrate the same vector field; any Runge-Kutta method
 keeps the linear invariants (mass, momentum) but not the quadratic energy.
@@ -35,11 +36,13 @@ keeps the linear invariants (mass, momentum) but not the quadratic energy.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .._jax import enable_x64
 
@@ -85,69 +88,93 @@ def dg_residual(apply_G: Apply, S: Callable, grad_S: Callable, w: jax.Array, v0:
     return v1 - v0 - dt * apply_G(0.5 * (v0 + v1), discrete_gradient(S, grad_S, v0, v1, w))
 
 
-def make_dg_advance(apply_G: Apply, S: Callable, H: Callable, P: Callable, w: jax.Array, *,
+def make_dg_advance(apply_G: Apply, S: Callable, w: jax.Array, *,
                     max_newton: int = 10, gmres_tol: float = 1e-8, restart: int = 30,
-                    gmres_restarts: int = 4, solve_method: str = "incremental"
-                    ) -> Callable[..., Any]:
-    r"""A compiled ``advance(v, dt, k) -> (v, stats)`` taking ``k`` discrete-gradient steps.
+                    gmres_restarts: int = 4) -> Callable[..., Any]:
+    r"""``advance(v, dt, k) -> (v, stats)`` taking ``k`` discrete-gradient steps.
 
-    ``stats`` holds, over those steps: ``newton`` (total Newton corrections), ``newton_max``,
-    ``delta_max`` (largest final correction in the energy norm
-    :math:`\lVert x\rVert_W = (\sum_i w_i|x_i|^2)^{1/2}`, relative to that of :math:`v`; the
-    norm that bounds the energy error, while the tail particles of weight
-    :math:`10^{-12}` may keep a larger, harmless, unweighted residual), ``dS_min`` (smallest
-    entropy increment), ``dH_max`` and ``dP_max`` (largest per-step change of :math:`H` and of
-    any momentum component).
+    Newton's corrections solve :math:`R'\delta = -R` with restarted GMRES
+    (:func:`scipy.sparse.linalg.gmres`) whose products are compiled :func:`jax.jvp` calls of
+    :math:`R`. The Newton loop runs on the host: compiling it into one XLA program with
+    ``jax.scipy.sparse.linalg.gmres`` inside was tried and rejected, it costs four times the
+    compile time (11 s against 3 s on two busy cores) for no measurable gain per step, since a
+    product dominates the host-side work at every N that matters.
+
+    Newton stops when the correction, in the energy norm
+    :math:`\lVert x\rVert_W = (\sum_i w_i|x_i|^2)^{1/2}` relative to that of :math:`v`, is
+    at the rounding level (or stops shrinking below :math:`10^{-11}`). That norm bounds the
+    energy error; the tail particles (weights :math:`10^{-12}` and less) keep a larger,
+    harmless unweighted residual.
+
+    ``stats``: ``newton`` (total corrections), ``newton_max``, ``gmres`` (total Krylov
+    products), ``delta_max`` (largest final relative correction), ``dS_min`` (smallest entropy
+    increment), ``dH_max`` and ``dP_max`` (largest per-step change of
+    :math:`H = \sum_i w_i|v_i|^2/2` and of any component of :math:`P = \sum_i w_i v_i`).
     """
+    import scipy.sparse.linalg as spla
+
     grad_S = jax.grad(S)
+    w = jnp.asarray(w)
+    R = jax.jit(lambda v0, v1, dt: dg_residual(apply_G, S, grad_S, w, v0, v1, dt))
+    Jv = jax.jit(lambda v0, v1, dt, t: jax.jvp(
+        lambda x: dg_residual(apply_G, S, grad_S, w, v0, x, dt), (v1,), (t,))[1])
+    S_jit = jax.jit(S)
+    wn = np.asarray(w)[:, None]
+    eps = np.finfo(float).eps
 
-    def wnorm(x):  # the energy norm sqrt(sum_i w_i |x_i|^2)
-        return jnp.sqrt(jnp.sum(w[:, None] * x * x))
+    def observe(v: jax.Array) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        vn = np.asarray(v)
+        return np.asarray(S_jit(v)), 0.5 * np.sum(wn * vn * vn), np.sum(wn * vn, axis=0)
 
-    def step(v0, dt):
-        R = lambda v1: dg_residual(apply_G, S, grad_S, w, v0, v1, dt)  # noqa: E731
-        scale = wnorm(v0)
-        tol = 4.0 * jnp.finfo(v0.dtype).eps * scale
+    def wnorm(x: np.ndarray) -> float:
+        return float(np.sqrt(np.sum(wn * x * x)))
 
-        def cond(c):
-            _, it, dn, prev = c
-            # stop at the rounding level, or once corrections no longer shrink near it
-            stalled = (it > 2) & (dn > 0.5 * prev) & (dn < 1e-11 * scale)
-            return (it < max_newton) & (dn > tol) & ~stalled
+    def step(v0: jax.Array, dt: jax.Array, st: dict[str, Any]) -> jax.Array:
+        shape = v0.shape
+        scale = wnorm(np.asarray(v0))
+        # explicit Euler predictor: at v1 = v0 the discrete gradient is grad S(v0), so
+        # R(v0, v0) = -dt G(v0) grad S(v0) (one compiled function fewer)
+        v1 = v0 - R(v0, v0, dt)
+        prev = dn = math.inf
+        it = 0
+        count = [0]
 
-        def body(c):
-            v1, it, dn, _ = c
-            r = R(v1)
-            delta, _ = jax.scipy.sparse.linalg.gmres(
-                lambda t: jax.jvp(R, (v1,), (t,))[1], -r, tol=gmres_tol, atol=0.0,
-                restart=restart, maxiter=gmres_restarts, solve_method=solve_method)
-            return v1 + delta, it + 1, wnorm(delta), dn
+        def mv(t: np.ndarray) -> np.ndarray:
+            count[0] += 1
+            return np.array(Jv(v0, v1, dt, jnp.asarray(t.reshape(shape)))).ravel()
 
-        pred = v0 + dt * apply_G(v0, grad_S(v0))
-        inf = jnp.asarray(jnp.inf, v0.dtype)
-        v1, it, dn, _ = jax.lax.while_loop(cond, body, (pred, 0, inf, inf))
-        return v1, it, dn / scale
+        op = spla.LinearOperator((v0.size, v0.size), matvec=mv, dtype=float)
+        while it < max_newton and dn > 4 * eps * scale:
+            if it > 2 and dn > 0.5 * prev and dn < 1e-11 * scale:
+                break  # the corrections no longer shrink: rounding level reached
+            r = np.array(R(v0, v1, dt)).ravel()
+            delta, _ = spla.gmres(op, -r, rtol=gmres_tol, atol=0.0, restart=restart,
+                                  maxiter=gmres_restarts)
+            v1 = v1 + jnp.asarray(delta.reshape(shape))
+            prev, dn = dn, wnorm(delta.reshape(shape))
+            it += 1
+        st["newton"] += it
+        st["newton_max"] = max(st["newton_max"], it)
+        st["gmres"] += count[0]
+        st["delta_max"] = max(st["delta_max"], dn / scale)
+        return v1
 
-    def advance(v, dt, k):
-        def body(_, c):
-            v, st = c
-            v1, it, drel = step(v, dt)
-            st = {
-                "newton": st["newton"] + it,
-                "newton_max": jnp.maximum(st["newton_max"], it),
-                "delta_max": jnp.maximum(st["delta_max"], drel),
-                "dS_min": jnp.minimum(st["dS_min"], S(v1) - S(v)),
-                "dH_max": jnp.maximum(st["dH_max"], jnp.abs(H(v1) - H(v))),
-                "dP_max": jnp.maximum(st["dP_max"], jnp.max(jnp.abs(P(v1) - P(v)))),
-            }
-            return v1, st
+    def advance(v: jax.Array, dt: float, k: int) -> tuple[jax.Array, dict[str, Any]]:
+        st: dict[str, Any] = {"newton": 0, "newton_max": 0, "gmres": 0, "delta_max": 0.0,
+                              "dS_min": math.inf, "dH_max": 0.0, "dP_max": 0.0}
+        dt = jnp.asarray(dt, dtype=jnp.float64)
+        v = jnp.asarray(v)
+        s0, h0, p0 = (np.asarray(x) for x in observe(v))
+        for _ in range(int(k)):
+            v = step(v, dt, st)
+            s1, h1, p1 = (np.asarray(x) for x in observe(v))
+            st["dS_min"] = min(st["dS_min"], float(s1 - s0))
+            st["dH_max"] = max(st["dH_max"], float(abs(h1 - h0)))
+            st["dP_max"] = max(st["dP_max"], float(np.abs(p1 - p0).max()))
+            s0, h0, p0 = s1, h1, p1
+        return v, st
 
-        zero = jnp.zeros((), v.dtype)
-        st0 = {"newton": 0, "newton_max": 0, "delta_max": zero, "dS_min": jnp.asarray(jnp.inf),
-               "dH_max": zero, "dP_max": zero}
-        return jax.lax.fori_loop(0, k, body, (v, st0))
-
-    return jax.jit(advance)
+    return advance
 
 
 def solve_explicit(field: Callable[[jax.Array], jax.Array], v0: jax.Array, t0: float,

@@ -1,0 +1,322 @@
+"""The Landau particle system: kernel, moment path, metric structure, entropies, integrators."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from conftest import EPS, loglog_slope
+
+from metriplectic.landau.cases import CASES
+from metriplectic.landau.driver import setup, simulate
+from metriplectic.landau.entropy import Grid, blob_density, blob_entropy, particle_entropy
+from metriplectic.landau.kernel import apply_metric, moment_apply, pair_apply
+from metriplectic.landau.step import make_dg_advance, solve_explicit
+
+
+def numpy_metric(v, w, C, gamma, broken=0.0):
+    """Dense (Nd, Nd) metric from its blocks, in plain NumPy: G_ij = -A(v_i - v_j) (i != j),
+    G_ii = sum_j (w_j / w_i) A(v_i - v_j). ``broken`` adds -broken * z z^T / |z|^2 * C|z|^{2+g}
+    to A, a symmetric kernel with A(z) z != 0 (the negative control)."""
+    N, d = v.shape
+    G = np.zeros((N * d, N * d))
+    for i in range(N):
+        for j in range(N):
+            if i == j:
+                continue
+            z = v[i] - v[j]
+            r2 = z @ z
+            A = C * r2 ** (0.5 * gamma) * (r2 * np.eye(d) - (1.0 - broken) * np.outer(z, z))
+            G[i * d:(i + 1) * d, j * d:(j + 1) * d] = -A
+            G[i * d:(i + 1) * d, i * d:(i + 1) * d] += (w[j] / w[i]) * A
+    return G
+
+
+def random_state(rng, N, d):
+    return rng.normal(size=(N, d)) + 0.5, rng.uniform(0.2, 1.5, N)
+
+
+def degeneracy(G, g):
+    """|G g| relative to the no-cancellation size |G| |g| (entry by entry)."""
+    return np.linalg.norm(G @ g) / np.linalg.norm(np.abs(G) @ np.abs(g))
+
+
+# ------------------------------------------------------------------ kernel and metric
+
+@pytest.mark.parametrize("d", [2, 3])
+@pytest.mark.parametrize("gamma", [0.0, -3.0])
+def test_pair_sum_equals_numpy_dense(rng, d, gamma):
+    v, w = random_state(rng, 37, d)
+    u = rng.normal(size=v.shape)
+    G = numpy_metric(v, w, 0.3, gamma)
+    ref = (G @ u.ravel()).reshape(v.shape)
+    got = pair_apply(v, u / w[:, None], v, u / w[:, None], w, 0.3, gamma, tile=8, row_tile=16)
+    assert np.abs(got - ref).max() <= 1e-13 * np.abs(ref).max()
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_moment_path_equals_pair_sum(rng, d):
+    # off-centre velocities: the moment path must not lose digits to the mean
+    v, w = random_state(rng, 300, d)
+    v = v + 3.0
+    u = rng.normal(size=v.shape) * w[:, None]
+    pair = np.asarray(apply_metric(v, u, w, 1 / 16, 0.0, moments=False))
+    mom = np.asarray(moment_apply(v, u, w, 1 / 16))
+    assert np.abs(mom - pair).max() <= 50 * EPS * np.abs(pair).max()
+    # and it is no identity: a kernel with a different C gives a different answer
+    assert np.abs(np.asarray(moment_apply(v, u, w, 1 / 15)) - pair).max() > 1e-3 * np.abs(
+        pair).max()
+
+
+@pytest.mark.parametrize("d,gamma", [(2, 0.0), (2, -3.0), (3, 0.0), (3, -3.0)])
+def test_dense_metric_symmetric_psd_degenerate(rng, d, gamma):
+    N = 200 // d
+    v, w = random_state(rng, N, d)
+    G = numpy_metric(v, w, 1.0, gamma)
+    # the library's matrix-free apply is this matrix
+    u = rng.normal(size=v.shape)
+    got = np.asarray(apply_metric(v, u, w, 1.0, gamma))
+    assert np.abs(got - (G @ u.ravel()).reshape(v.shape)).max() < 1e-12 * np.abs(got).max()
+    assert np.abs(G - G.T).max() <= 4 * EPS * np.abs(G).max()
+    lam = np.linalg.eigvalsh(0.5 * (G + G.T))
+    assert lam.min() >= -1e-13 * lam.max()
+    gH = (w[:, None] * v).ravel()
+    assert degeneracy(G, gH) < 1e-14
+    for k in range(d):
+        gP = np.zeros_like(v)
+        gP[:, k] = w
+        assert degeneracy(G, gP.ravel()) < 1e-14
+    # library apply annihilates grad H too
+    gHa = np.asarray(apply_metric(v, w[:, None] * v, w, 1.0, gamma))
+    scale = np.asarray(apply_metric(v, np.abs(w[:, None] * v), w, 1.0, gamma))
+    assert np.abs(gHa).max() < 1e-13 * (np.abs(scale).max() + np.abs(G).max() * np.abs(v).max())
+
+
+def test_negative_control_kernel_not_annihilating(rng):
+    v, w = random_state(rng, 40, 2)
+    G = numpy_metric(v, w, 1.0, 0.0, broken=0.1)  # A(z) z = 0.1 C |z|^2 z != 0
+    assert np.abs(G - G.T).max() <= 4 * EPS * np.abs(G).max()  # symmetry survives the error
+    lam = np.linalg.eigvalsh(G)
+    assert lam.min() >= -1e-13 * lam.max()  # and so does positivity (|z|^2 I - 0.9 zz^T > 0)
+    assert degeneracy(G, (w[:, None] * v).ravel()) > 1e-3  # only the degeneracy check catches it
+
+
+def test_sharded_pair_sum_on_two_host_devices():
+    code = textwrap.dedent("""
+        import json, numpy as np, jax
+        from metriplectic.landau.kernel import pair_apply_sharded, apply_metric
+        rng = np.random.default_rng(0)
+        v = rng.normal(size=(301, 3)); u = rng.normal(size=(301, 3)); w = rng.uniform(.5, 1, 301)
+        a = pair_apply_sharded(v, u, w, 0.1, -3.0, tile=64)
+        b = apply_metric(v, u, w, 0.1, -3.0)
+        print(json.dumps({"devices": jax.device_count(),
+                          "used": len(a.sharding.device_set) if hasattr(a, "sharding") else 1,
+                          "err": float(np.abs(np.asarray(a) - b).max() / np.abs(b).max())}))
+    """)
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2",
+               JAX_PLATFORMS="cpu")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert res["devices"] == 2
+    assert res["err"] < 1e-14
+
+
+# ------------------------------------------------------------------ entropies
+
+def test_blob_entropy_is_the_potential_of_the_published_force(rng):
+    """Autodiff of S_blob equals w_i h^d sum_g log f~(x_g) grad psi(x_g - v_i), written out in
+    NumPy; the gradient of -h^d sum f~ log f~ alone does not (on a truncated grid)."""
+    grid = Grid(-3.0, 3.0, 12, 2)
+    eps = 0.64 * grid.h ** 1.98
+    v = rng.uniform(-3, 3, size=(60, 2))
+    w = rng.uniform(0.1, 1, 60) / 60
+    x = grid.points()
+    diff = x[None, :, :] - v[:, None, :]  # (N, M, d)
+    psi = np.exp(-np.sum(diff ** 2, axis=2) / (2 * eps)) / (2 * np.pi * eps)
+    f = w @ psi
+    grad_psi = -diff / eps * psi[:, :, None]  # gradient of psi at x_g - v_i
+    force = w[:, None] * grid.volume * np.einsum("g,igk->ik", np.log(f), grad_psi)
+    auto = np.asarray(jax.grad(lambda vv: blob_entropy(vv, jnp.asarray(w), grid, eps))(v))
+    assert np.abs(auto - force).max() <= 1e-12 * np.abs(force).max()
+
+    def flogf_only(vv):
+        ff = blob_density(vv, jnp.asarray(w), grid, eps)
+        return -grid.volume * jnp.sum(ff * jnp.log(ff))
+
+    other = np.asarray(jax.grad(flogf_only)(v))
+    assert np.abs(other - force).max() > 1e-3 * np.abs(force).max()
+
+
+def test_particle_entropy_matches_numpy(rng):
+    v = rng.normal(size=(50, 2))
+    w = rng.uniform(0.1, 1, 50) / 50
+    eps = 0.1
+    diff = v[:, None, :] - v[None, :, :]
+    f = (np.exp(-np.sum(diff ** 2, axis=2) / (2 * eps)) / (2 * np.pi * eps)) @ w
+    assert abs(float(particle_entropy(v, w, eps, tile=7)) + w @ np.log(f)) < 1e-13
+    g = jax.grad(lambda x: particle_entropy(x, jnp.asarray(w), eps, tile=7))(v)
+    h = 1e-6
+    e = np.zeros_like(v)
+    e[3, 1] = h
+    fd = (float(particle_entropy(v + e, w, eps)) - float(particle_entropy(v - e, w, eps))) / (2 * h)
+    assert abs(float(g[3, 1]) - fd) < 1e-7 * max(1.0, abs(fd))
+
+
+# ------------------------------------------------------------------ integrators
+
+def _one_dg_step(p, dt, apply_G=None):
+    adv = make_dg_advance(apply_G, p.S, jnp.asarray(p.w)) if apply_G else p.dg_advance()
+    v0 = jnp.asarray(p.v0)
+    v1, st = adv(v0, jnp.asarray(dt), 1)
+    H0, H1 = float(p.H(v0)), float(p.H(v1))
+    pscale = float(p.w @ np.linalg.norm(p.v0, axis=1))
+    dP = float(np.abs(np.asarray(p.P(v1) - p.P(v0))).max()) / pscale
+    return abs(H1 - H0) / H0, dP, float(p.S(v1) - p.S(v0)), st
+
+
+@pytest.mark.parametrize("case,entropy", [("bkw2d", "blob"), ("bkw2d", "particles"),
+                                          ("coulomb-two-gaussians", "blob"),
+                                          ("coulomb-two-gaussians", "particles")])
+def test_dg_step_conserves_and_increases_entropy(case, entropy):
+    p = setup(case, 10, entropy=entropy)
+    dH, dP, dS, st = _one_dg_step(p, 0.01)
+    assert dH < 1e-13
+    assert dP < 1e-14
+    assert dS > 0
+    assert int(st["newton"]) <= 10
+
+
+def test_dg_negative_control_metric_without_degeneracy():
+    p = setup("bkw2d", 6)
+
+    def broken(v, u):  # symmetric PSD addition that does not annihilate grad H
+        return p.apply_G(v, u) + 0.05 * u / jnp.asarray(p.w)[:, None]
+
+    dH, dP, dS, _ = _one_dg_step(p, 0.01, broken)
+    assert dH > 1e-6
+
+
+def test_explicit_conserves_momentum_not_energy():
+    p = setup("bkw2d", 10)
+    v0 = jnp.asarray(p.v0)
+    vs = np.asarray(solve_explicit(p.compiled("field"), v0, 0.0, jnp.asarray([0.0, 0.2]), 0.02,
+                                   "euler"))
+    H0, H1 = float(p.H(vs[0])), float(p.H(vs[-1]))
+    pscale = float(p.w @ np.linalg.norm(p.v0, axis=1))
+    assert np.abs(p.w @ vs[-1] - p.w @ vs[0]).max() / pscale < 1e-14
+    assert abs(H1 - H0) / H0 > 1e-8  # the drift the discrete gradient removes
+
+
+def test_sign_flipped_entropy_gradient_lowers_entropy():
+    """Negative control: a force that is not the gradient of S (here -grad S) makes the
+    entropy production grad S . G g negative, and an explicit run loses entropy."""
+    p = setup("bkw2d", 10)
+    v0 = jnp.asarray(p.v0)
+    gS = jax.grad(p.S)(v0)
+    assert float(jnp.sum(gS * p.apply_G(v0, gS))) > 0
+    assert float(jnp.sum(gS * p.apply_G(v0, -gS))) < 0
+    v1 = v0 + 0.01 * p.apply_G(v0, -gS)  # one explicit Euler step with the wrong force
+    assert float(p.S(v1)) < float(p.S(v0))
+
+
+def test_bkw2d_run_invariants_and_entropy_monotone():
+    r = simulate(setup("bkw2d", 10), "discrete-gradient", 0.01, 0.3, 4)
+    o = r.obs
+    assert o["energy_error_max"] < 1e-13
+    assert o["momentum_error_max"] < 1e-14
+    assert r.stats["dS_min"] > 0
+    assert r.stats["dH_max"] < 1e-13 * o["energy"][0]
+    assert np.all(np.diff(o["entropy"]) > 0)
+
+
+def test_bkw_l2_error_order_two_and_fourth_moment():
+    ns = [14, 20, 28]  # n = 10 is pre-asymptotic (local slope 1.1)
+    runs = [simulate(setup("bkw2d", n), "discrete-gradient", 0.05, 0.5, 2) for n in ns]
+    errs = [r.obs["l2_error"][-1] for r in runs]
+    slope = loglog_slope(8.0 / np.asarray(ns), errs)
+    assert 1.7 < slope < 2.5, (errs, slope)
+    # the fourth moment follows 8K(2-K): its increment over [0, 0.5] is 21 % short at n = 28,
+    # and the shortfall shrinks with n (its rate converges at order 2, see the next test)
+    incr = [r.obs["fourth_moment"][-1] - r.obs["fourth_moment"][0] for r in runs]
+    ex = runs[-1].obs["fourth_moment_exact"]
+    short = 1.0 - np.asarray(incr) / (ex[-1] - ex[0])
+    assert np.all(np.diff(short) < 0) and 0 < short[-1] < 0.25, short
+
+
+def test_fourth_moment_rate_converges_to_bkw():
+    """d/dt sum w|v|^4 at t = 0 against d/dt 8K(2-K) = 1/2: the error falls at order ~2."""
+    rates = []
+    for n in (20, 40, 80):
+        p = setup("bkw2d", n)
+        v = jnp.asarray(p.v0)
+        vd = np.asarray(p.compiled("field")(v))
+        r2 = np.sum(p.v0 ** 2, axis=1)
+        rates.append(float(p.w @ (4 * r2 * np.sum(p.v0 * vd, axis=1))))
+    err = np.abs(np.asarray(rates) - 0.5)
+    assert err[-1] < 0.03
+    assert loglog_slope([1 / 20, 1 / 40, 1 / 80], err) > 1.5
+
+
+def _aniso_rate(n):
+    p = setup("maxwell-anisotropic", n)
+    vd = np.asarray(p.compiled("field")(jnp.asarray(p.v0)))
+    m = p.w.sum()
+    dv = p.v0 - p.w @ p.v0 / m
+    cov = (p.w[:, None] * dv).T @ dv / m
+    dcov = ((p.w[:, None] * vd).T @ dv + (p.w[:, None] * dv).T @ vd) / m
+    return -(dcov[0, 0] - dcov[1, 1]) / (cov[0, 0] - cov[1, 1])
+
+
+def test_anisotropic_covariance_rate_converges_to_maxwell_rate():
+    """-d/dt log(S11 - S22) at t = 0 against 4 C m d = 1/2: within 1 % at n = 192 (the blob
+    of variance 0.64 h^1.98 must be small against the narrow variance 0.2), order ~2."""
+    c = CASES["maxwell-anisotropic"]
+    exact = 4 * c.C * 1.0 * c.d
+    ns = [48, 96, 192]
+    err = np.abs(np.asarray([_aniso_rate(n) for n in ns]) - exact)
+    assert err[-1] < 0.01 * exact, err
+    assert loglog_slope(1.0 / np.asarray(ns), err) > 1.5
+
+
+def test_anisotropic_covariance_relaxes():
+    c = CASES["maxwell-anisotropic"]
+    r = simulate(setup(c, 24), "discrete-gradient", 0.05, 2.0, 5)
+    cov = r.obs["covariance"]
+    aniso = cov[:, 0, 0] - cov[:, 1, 1]
+    rate, _ = np.polyfit(r.t, np.log(aniso), 1)
+    # exponential decay (a straight line in log), at 0.355 at this coarse n = 24, where the
+    # instantaneous rate is 0.302 (coarse blob); trace = 2 H / m exactly
+    assert np.abs(np.log(aniso) - np.polyval([rate, _], r.t)).max() < 0.02
+    assert 0.3 < -rate < 0.5
+    assert np.ptp(np.trace(cov, axis1=1, axis2=2)) < 1e-13
+    ce = r.obs["covariance_exact"]  # 1 + 0.8 exp(-t/2), 1 - 0.8 exp(-t/2)
+    assert np.allclose(ce[:, 0, 0], 1 + 0.8 * np.exp(-r.t / 2), rtol=1e-14, atol=0)
+
+
+def test_bkw3d_short_run():
+    r = simulate(setup("bkw3d", 8), "discrete-gradient", 0.05, 5.6, 3)
+    o = r.obs
+    assert o["energy_error_max"] < 1e-13 and o["momentum_error_max"] < 1e-14
+    assert np.all(np.diff(o["entropy"]) > 0)
+    assert np.all(np.isfinite(o["l2_error"])) and o["l2_error"][-1] < 0.5
+    assert abs(o["fourth_moment"][0] - o["fourth_moment_exact"][0]) < 0.05 * 15
+
+
+def test_coulomb_relaxes_towards_maxwellian():
+    r = simulate(setup("coulomb-two-gaussians", 10), "discrete-gradient", 0.05, 0.5, 3)
+    o = r.obs
+    assert o["energy_error_max"] < 1e-13 and o["momentum_error_max"] < 1e-14
+    assert np.all(np.diff(o["entropy"]) > 0)
+    d = o["maxwellian_l2_distance"]
+    assert d[-1] < d[0]
+    assert math.isclose(o["momentum"][0][0] / o["mass"][0], -1.0, rel_tol=1e-3)
