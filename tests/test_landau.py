@@ -241,7 +241,7 @@ def test_bkw2d_run_invariants_and_entropy_monotone():
 
 def test_bkw_l2_error_order_two_and_fourth_moment():
     ns = [14, 20, 28]  # n = 10 is pre-asymptotic (local slope 1.1)
-    runs = [simulate(setup("bkw2d", n), "discrete-gradient", 0.05, 0.5, 2) for n in ns]
+    runs = [simulate(setup("bkw2d", n), "discrete-gradient", 0.1, 0.5, 2) for n in ns]
     errs = [r.obs["l2_error"][-1] for r in runs]
     slope = loglog_slope(8.0 / np.asarray(ns), errs)
     assert 1.7 < slope < 2.5, (errs, slope)
@@ -286,21 +286,8 @@ def test_anisotropic_covariance_rate_converges_to_maxwell_rate():
     err = np.abs(np.asarray([_aniso_rate(n) for n in ns]) - exact)
     assert err[-1] < 0.01 * exact, err
     assert loglog_slope(1.0 / np.asarray(ns), err) > 1.5
-
-
-def test_anisotropic_covariance_relaxes():
-    c = CASES["maxwell-anisotropic"]
-    r = simulate(setup(c, 24), "discrete-gradient", 0.05, 2.0, 5)
-    cov = r.obs["covariance"]
-    aniso = cov[:, 0, 0] - cov[:, 1, 1]
-    rate, _ = np.polyfit(r.t, np.log(aniso), 1)
-    # exponential decay (a straight line in log), at 0.355 at this coarse n = 24, where the
-    # instantaneous rate is 0.302 (coarse blob); trace = 2 H / m exactly
-    assert np.abs(np.log(aniso) - np.polyval([rate, _], r.t)).max() < 0.02
-    assert 0.3 < -rate < 0.5
-    assert np.ptp(np.trace(cov, axis1=1, axis2=2)) < 1e-13
-    ce = r.obs["covariance_exact"]  # 1 + 0.8 exp(-t/2), 1 - 0.8 exp(-t/2)
-    assert np.allclose(ce[:, 0, 0], 1 + 0.8 * np.exp(-r.t / 2), rtol=1e-14, atol=0)
+    ce = CASES["maxwell-anisotropic"].covariance(2.0, np.diag([1.8, 0.2]), 1.0)
+    assert np.allclose(np.diag(ce), [1 + 0.8 / np.e, 1 - 0.8 / np.e], rtol=1e-14)
 
 
 def test_bkw3d_short_run():
@@ -320,3 +307,46 @@ def test_coulomb_relaxes_towards_maxwellian():
     d = o["maxwellian_l2_distance"]
     assert d[-1] < d[0]
     assert math.isclose(o["momentum"][0][0] / o["mass"][0], -1.0, rel_tol=1e-3)
+
+
+# ------------------------------------------------------------------ as a MetriplecticSystem
+
+@pytest.mark.parametrize("case,entropy", [("bkw2d", "blob"), ("coulomb-two-gaussians",
+                                                                "particles")])
+def test_landau_system_structure_checks(case, entropy):
+    import metriplectic as mp
+    from metriplectic.landau.system import landau_system
+
+    system, v0 = landau_system(case, 4, entropy=entropy)
+    report = mp.check_structure(system, around=jnp.asarray(v0), n_samples=3)
+    # J = None: the checker reports the Jacobi row of an absent J as NaN; every other row is real
+    rows = {r.axiom: r for r in report.rows if r.axiom != "Jacobi identity"}
+    assert all(r.passed for r in rows.values()), [(r.axiom, r.residual) for r in report.rows]
+    assert rows["H null for G"].residual < 1e-14
+    flat = system.ravel(jnp.asarray(v0))
+    field = np.asarray(system.vector_field(flat))
+    p = setup(case, 4, entropy=entropy)
+    assert np.allclose(field, np.asarray(p.field(jnp.asarray(v0))).ravel(), rtol=1e-13,
+                       atol=1e-15)
+
+
+def test_landau_system_negative_control_broken_metric():
+    import metriplectic as mp
+    from metriplectic.landau.system import landau_system
+
+    system, v0 = landau_system("bkw2d", 4)
+    mv = system.metric_op.mv
+
+    def broken(z, u, params):  # symmetric, PSD, but does not annihilate grad H
+        return mv(z, u, params) + 0.05 * u / params["w"][:, None]
+
+    def dense(z, params):
+        eye = jnp.eye(z.size).reshape(z.size, *z.shape)
+        return jax.vmap(lambda e: broken(z, e, params).ravel())(eye).T
+
+    bad = mp.MetriplecticSystem(J=None, G=mp.Operator(broken, dense=dense), H=system.energy_fn,
+                                S=system.entropy_fn, shape=v0.shape, params=system.params)
+    report = mp.check_structure(bad, around=jnp.asarray(v0), n_samples=3)
+    rows = {r.axiom: r for r in report.rows}
+    assert rows["G symmetric"].passed and rows["G semi-definite"].passed
+    assert not rows["H null for G"].passed

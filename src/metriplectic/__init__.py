@@ -18,6 +18,7 @@ from .brackets import (
 from .checks import StructureReport, check_structure
 from .integrate import IntegrationError, integrate
 from .integrators.methods import METHODS, Method, get_method
+from .landau.system import landau_system
 from .operators import Operator
 from .state import StateLayout
 from .system import MetriplecticSystem, Observable
@@ -45,6 +46,7 @@ __all__ = [
     "direct_sum",
     "get_method",
     "integrate",
+    "landau_system",
     "lie_poisson",
     "metric_from_energy",
     "se3_structure_constants",
