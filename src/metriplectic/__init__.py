@@ -27,6 +27,7 @@ if TYPE_CHECKING:  # the eager imports, for type checkers and readers
     from .control import ControlResult, simulate_control
     from .integrate import IntegrationError, integrate
     from .integrators.methods import METHODS, Method, get_method
+    from .landau.system import landau_system
     from .operators import Operator
     from .state import StateLayout
     from .system import MetriplecticSystem, Observable
@@ -50,6 +51,7 @@ _EXPORTS: dict[str, str] = {
     "METHODS": ".integrators.methods",
     "Method": ".integrators.methods",
     "get_method": ".integrators.methods",
+    "landau_system": ".landau.system",
     "Operator": ".operators",
     "StateLayout": ".state",
     "MetriplecticSystem": ".system",
@@ -77,6 +79,7 @@ __all__ = [
     "get_method",
     "integrate",
     "integrate_ensemble",
+    "landau_system",
     "lie_poisson",
     "metric_from_energy",
     "se3_structure_constants",
