@@ -15,7 +15,7 @@ from ._common import ArgumentParser, UsageError
 __all__ = ["COMMANDS", "main"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMANDS = ("simulate", "check", "equilibria", "cycle", "examples", "reproduce")
+COMMANDS = ("simulate", "check", "equilibria", "cycle", "examples", "reproduce", "vlasov")
 
 
 def build_parser() -> ArgumentParser:

@@ -1,0 +1,89 @@
+"""``metriplectic vlasov landau-damping``: collisional Vlasov-Poisson by particle-in-cell."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from ._common import UsageError, emit_json, finite_float, positive_float, positive_int
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "vlasov",
+        help="collisional Vlasov-Poisson (1D2V particle-in-cell): Landau damping",
+        description="Energy-conserving particle-in-cell electrons on an ion background with "
+        "cell-local Landau collisions of Maxwell molecules (Strang splitting), from the quiet "
+        "start of (1 + alpha cos kx) M(v); fits the damping rate and frequency of the first "
+        "Fourier mode of the field.",
+    )
+    p.add_argument("problem", metavar="PROBLEM", help="landau-damping")
+    p.add_argument("--k", type=positive_float, default=0.5, help="wavenumber (default 0.5)")
+    p.add_argument("--alpha", type=finite_float, default=0.01, help="amplitude (default 0.01)")
+    p.add_argument("--particles", type=positive_int, default=20000, help="N (default 20000)")
+    p.add_argument("--cells", type=positive_int, default=32, help="M (default 32)")
+    p.add_argument("--collisions", type=finite_float, default=0.0,
+                   help="C of A(z) = C |z|^gamma (|z|^2 I - z z^T) (default 0)")
+    p.add_argument("--kernel", default="maxwell", help="maxwell (gamma = 0) or coulomb")
+    p.add_argument("--dt", type=positive_float, default=0.1, help="time step (default 0.1)")
+    p.add_argument("--t-end", type=positive_float, default=30.0, help="final time (default 30)")
+    p.add_argument("--mesh-h", type=positive_float, default=0.6,
+                   help="velocity-mesh spacing of the regularised entropy (default 0.6)")
+    p.add_argument("--collision-substeps", type=positive_int, default=2,
+                   help="discrete-gradient collision steps per time step (default 2)")
+    p.add_argument("--json", action="store_true", help="print the series and the fit as JSON")
+    p.add_argument("--out", metavar="F.nc", help="write the diagnostics as NetCDF")
+    p.add_argument("--plot", metavar="DIR", help="write field energy, errors and entropy plots")
+    p.set_defaults(func=run)
+
+
+def _validate(args: argparse.Namespace) -> None:
+    if args.problem != "landau-damping":
+        raise UsageError(f"PROBLEM: expected landau-damping, got {args.problem!r}")
+    if args.kernel not in ("maxwell", "coulomb"):
+        raise UsageError(f"--kernel: expected maxwell or coulomb, got {args.kernel!r}")
+    if args.kernel == "coulomb" and args.collisions > 0:
+        raise UsageError("--kernel coulomb: not implemented yet; use --kernel maxwell")
+    if not abs(args.alpha) < 1:
+        raise UsageError(f"--alpha: expected |alpha| < 1, got {args.alpha}")
+    if args.collisions < 0:
+        raise UsageError(f"--collisions: expected C >= 0, got {args.collisions}")
+    if args.cells < 4:
+        raise UsageError(f"--cells: expected at least 4, got {args.cells}")
+    if args.particles < 2 * args.cells:
+        raise UsageError(f"--particles: expected at least 2 per cell ({2 * args.cells}), "
+                         f"got {args.particles}")
+    if args.t_end < args.dt:
+        raise UsageError(f"--t-end: expected at least one step (>= --dt {args.dt}), "
+                         f"got {args.t_end}")
+    if args.out and not str(args.out).endswith(".nc"):
+        raise UsageError(f"--out: expected a .nc file name, got {args.out!r}")
+
+
+def run(args: argparse.Namespace) -> int:
+    _validate(args)
+    from ..vlasov.report import landau_report, write_netcdf, write_plots
+
+    rep = landau_report(k=args.k, alpha=args.alpha, particles=args.particles, cells=args.cells,
+                        collisions=args.collisions, kernel=args.kernel, dt=args.dt,
+                        t_end=args.t_end, h=args.mesh_h,
+                        substeps=args.collision_substeps)
+    if args.out:
+        write_netcdf(rep, args.out)
+    if args.plot:
+        write_plots(rep, args.plot)
+    if args.json:
+        emit_json(rep)
+        return 0
+    fit, ref = rep["fit"], rep["reference"]
+    sys.stdout.write(
+        f"k = {args.k:g}, alpha = {args.alpha:g}, N = {args.particles}, M = {args.cells}, "
+        f"C = {args.collisions:g}, dt = {args.dt:g}, t_end = {args.t_end:g}\n"
+        f"fit   gamma = {fit['gamma']:+.5f}  omega = {fit['omega']:.5f}  "
+        f"window [{fit['window'][0]:.2f}, {fit['window'][1]:.2f}]\n"
+        f"theory gamma = {ref['gamma']:+.5f}  omega = {ref['omega']:.5f}  ({ref['source']})\n"
+        f"energy error {rep['energy_error']:.2e} (relative), momentum error "
+        f"{rep['momentum_error'][0]:.2e}, {rep['momentum_error'][1]:.2e}, "
+        f"wall {rep['wall_s']:.1f} s\n")
+    return 0

@@ -1,0 +1,203 @@
+r"""Cell-local Landau collisions of Maxwell molecules: metric bracket and discrete-gradient step.
+
+Particles with weights :math:`w_i` and velocities :math:`v_i\in\mathbb R^2` collide with the
+particles of the same cell :math:`c(i)` (nearest grid node, width :math:`\Delta x`). The metric
+bracket of the particle Landau operator (Carrillo, Hu, Wang, Wu, J. Comput. Phys. X 7 (2020)
+100066, doi:10.1016/j.jcpx.2020.100066), localised in cells, is
+
+.. math::
+
+   (F, G) = \sum_c \frac{1}{2\Delta x}\sum_{i,j\in c} w_i w_j
+   \Big(\frac{F_{v_i}}{w_i} - \frac{F_{v_j}}{w_j}\Big)^{\!T} A(v_i - v_j)
+   \Big(\frac{G_{v_i}}{w_i} - \frac{G_{v_j}}{w_j}\Big),\qquad
+   A(z) = C\,(|z|^2 I - z z^T),
+
+symmetric and positive semi-definite, and :math:`A(z) z = 0` makes it annihilate the energy
+:math:`\sum\tfrac12 w_i|v_i|^2` and every cell's momentum and number. The collision field is
+
+.. math:: \dot v_i = \frac{1}{\Delta x}\sum_{j\in c(i)} w_j A(v_i - v_j)(g_i - g_j),
+   \qquad g_i = S_{v_i}/w_i .
+
+Moment form (Maxwell molecules, :math:`\gamma = 0`): expanding :math:`|z|^2` and :math:`z z^T`
+turns the pair sum into the cell's weighted moments
+:math:`W, \sum w v, \sum w|v|^2, \sum w g, \sum w g v^T, \sum w|v|^2 g, \sum w v v^T,`
+:math:`\sum w v(v\cdot g)`
+(see :func:`collision_field`), so one evaluation costs :math:`O(N)`. Velocities are taken relative
+to the cell's mean velocity first, which changes nothing in exact arithmetic and keeps the
+cancellations in the moment sums small.
+
+Entropy: the regularised entropy :math:`S = -\sum_c\Delta x\,h^2\sum_{\rm nodes} f_c\log f_c`
+with :math:`f_c = \Delta x^{-1}\sum_{i\in c} w_i\,\psi_h(v - v_i)` deposited on a velocity mesh of
+spacing :math:`h` by the tensor quadratic B-spline :math:`\psi_h` (a mesh version of the blob
+method, linear in :math:`N`).
+
+Step (discrete gradient, Gonzalez form, cell by cell):
+
+.. math::
+
+   v' - v = \Delta t\,\mathsf G(\bar v)\,\bar\nabla S,\qquad \bar v = (v + v')/2,\qquad
+   \bar\nabla S = \nabla S(\bar v) + \frac{S_c(v') - S_c(v) - \nabla S(\bar v)\cdot\delta_c}
+   {|\delta_c|^2}\,\delta_c,\quad \delta = v' - v,
+
+so that :math:`S' - S = \Delta t\,\bar\nabla S^T\mathsf G(\bar v)\bar\nabla S \ge 0` and
+:math:`H' - H = \Delta t\,\nabla H(\bar v)^T\mathsf G(\bar v)\bar\nabla S = 0` (the midpoint is the
+exact discrete gradient of the quadratic energy), with every cell's momentum conserved. Solved by
+fixed-point iteration to round-off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._jax import enable_x64
+
+enable_x64()
+
+__all__ = ["VelocityMesh", "cell_index", "entropy_cells", "entropy", "collision_field",
+           "collision_field_pairs", "collision_step"]
+
+
+@dataclass(frozen=True)
+class VelocityMesh:
+    """Square velocity mesh ``lo + m h``, ``m = 0..nodes-1`` in each component."""
+
+    lo: float
+    h: float
+    nodes: int
+
+    @classmethod
+    def covering(cls, vmax: float, h: float = 0.4, margin: float = 1.3) -> VelocityMesh:
+        half = margin * vmax + 3 * h
+        nodes = int(np.ceil(2 * half / h)) + 1
+        return cls(lo=-half, h=float(h), nodes=nodes)
+
+    @property
+    def inner(self) -> float:
+        """Largest |v_k| whose spline support lies inside the mesh."""
+        return -self.lo - 2 * self.h
+
+
+def cell_index(x, dx: float, cells: int):
+    """Nearest grid node of each particle (the collision cell)."""
+    return (jnp.round(x / dx).astype(jnp.int32)) % cells
+
+
+def _xlogx(f):
+    pos = f > 0
+    return jnp.where(pos, f * jnp.log(jnp.where(pos, f, 1.0)), 0.0)
+
+
+def entropy_cells(v, w, cell, cells: int, dx: float, mesh: VelocityMesh):
+    """Regularised entropy of each cell, shape ``(cells,)``."""
+    t = (v - mesh.lo) / mesh.h
+    mn = jnp.round(t)
+    y = t - mn
+    mn = mn.astype(jnp.int32)
+    bx = (0.5 * (0.5 - y[:, 0]) ** 2, 0.75 - y[:, 0] ** 2, 0.5 * (0.5 + y[:, 0]) ** 2)
+    by = (0.5 * (0.5 - y[:, 1]) ** 2, 0.75 - y[:, 1] ** 2, 0.5 * (0.5 + y[:, 1]) ** 2)
+    nv = mesh.nodes
+    f = jnp.zeros(cells * nv * nv, dtype=v.dtype)
+    base = cell * nv * nv
+    for a, ba in zip((-1, 0, 1), bx):
+        for b, bb in zip((-1, 0, 1), by):
+            idx = base + jnp.clip(mn[:, 0] + a, 0, nv - 1) * nv + jnp.clip(mn[:, 1] + b, 0, nv - 1)
+            f = f.at[idx].add(w * ba * bb)
+    f = f / (dx * mesh.h**2)
+    return -dx * mesh.h**2 * jnp.sum(_xlogx(f).reshape(cells, nv * nv), axis=1)
+
+
+def entropy(v, w, cell, cells: int, dx: float, mesh: VelocityMesh):
+    return jnp.sum(entropy_cells(v, w, cell, cells, dx, mesh))
+
+
+def _csum(a, cell, cells):
+    return jax.ops.segment_sum(a, cell, num_segments=cells)
+
+
+def collision_field(v, g, w, cell, cells: int, dx: float, C: float):
+    r""":math:`\dot v_i = \Delta x^{-1}\sum_{j\in c(i)} w_j A(v_i - v_j)(g_i - g_j)` by moments.
+
+    With :math:`a = v_i`, :math:`p = g_i` (relative to the cell mean velocity) and sums over
+    :math:`j` in the cell of :math:`w_j(\cdot)` with :math:`b = v_j`, :math:`q = g_j`:
+
+    .. math::
+
+       \sum_j w_j|z|^2(p - q) = p\,(W|a|^2 - 2a\cdot Y_1 + Y_2) - |a|^2 G_1 + 2\,M_{gy}a - R,
+
+       \sum_j w_j z\,z\cdot(p - q) = (a\cdot p)(W a - Y_1) - a(a\cdot G_1) + M_{gy}^T a
+       - a(Y_1\cdot p) + T p + a\,\mathrm{tr}M_{gy} - K,
+
+    :math:`Y_1 = \sum w b`, :math:`Y_2 = \sum w|b|^2`, :math:`G_1 = \sum w q`,
+    :math:`M_{gy} = \sum w q b^T`, :math:`R = \sum w|b|^2 q`, :math:`T = \sum w b b^T`,
+    :math:`K = \sum w b (b\cdot q)`.
+    """
+    Wc = _csum(w, cell, cells)
+    u = _csum(w[:, None] * v, cell, cells) / jnp.where(Wc > 0, Wc, 1.0)[:, None]
+    a = v - u[cell]
+    p = g
+    wa = w[:, None] * a
+    Y1 = _csum(wa, cell, cells)
+    a2 = jnp.sum(a * a, axis=1)
+    Y2 = _csum(w * a2, cell, cells)
+    G1 = _csum(w[:, None] * p, cell, cells)
+    Mgy = _csum(w[:, None, None] * p[:, :, None] * a[:, None, :], cell, cells)
+    R = _csum((w * a2)[:, None] * p, cell, cells)
+    T = _csum(w[:, None, None] * a[:, :, None] * a[:, None, :], cell, cells)
+    K = _csum(wa * jnp.sum(a * p, axis=1)[:, None], cell, cells)
+    W_, Y1_, Y2_, G1_ = Wc[cell], Y1[cell], Y2[cell], G1[cell]
+    Mgy_, R_, T_, K_ = Mgy[cell], R[cell], T[cell], K[cell]
+    dot = lambda x, y: jnp.sum(x * y, axis=-1)  # noqa: E731
+    mv = lambda m, x: jnp.einsum("nkl,nl->nk", m, x)  # noqa: E731
+    mtv = lambda m, x: jnp.einsum("nlk,nl->nk", m, x)  # noqa: E731
+    term1 = (p * (W_ * a2 - 2 * dot(a, Y1_) + Y2_)[:, None] - a2[:, None] * G1_
+             + 2 * mv(Mgy_, a) - R_)
+    trM = Mgy_[:, 0, 0] + Mgy_[:, 1, 1]
+    term2 = (dot(a, p)[:, None] * (W_[:, None] * a - Y1_) - a * dot(a, G1_)[:, None]
+             + mtv(Mgy_, a) - a * dot(Y1_, p)[:, None] + mv(T_, p) + a * trM[:, None] - K_)
+    return (C / dx) * (term1 - term2)
+
+
+def collision_field_pairs(v, g, w, cell, dx: float, C: float):
+    """The same field by the explicit pair sum (O(N^2) memory; for tests on small N only)."""
+    z = v[:, None, :] - v[None, :, :]
+    dg = g[:, None, :] - g[None, :, :]
+    same = (cell[:, None] == cell[None, :]).astype(v.dtype)
+    z2 = jnp.sum(z * z, axis=-1)
+    Adg = z2[..., None] * dg - z * jnp.sum(z * dg, axis=-1)[..., None]
+    return (C / dx) * jnp.sum((same * w[None, :])[..., None] * Adg, axis=1)
+
+
+def collision_step(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMesh,
+                   maxit: int = 80):
+    """One discrete-gradient collision step; returns ``v', iterations, residual``."""
+    S_c = lambda u: entropy_cells(u, w, cell, cells, dx, mesh)  # noqa: E731
+    grad_S = jax.grad(lambda u: jnp.sum(S_c(u)))
+    S0 = S_c(v)
+
+    def update(vp):
+        d = vp - v
+        vb = 0.5 * (v + vp)
+        gs = grad_S(vb)
+        d2 = _csum(jnp.sum(d * d, axis=1), cell, cells)
+        lin = _csum(jnp.sum(gs * d, axis=1), cell, cells)
+        corr = jnp.where(d2 > 0, (S_c(vp) - S0 - lin) / jnp.where(d2 > 0, d2, 1.0), 0.0)
+        gbar = gs + corr[cell][:, None] * d
+        return v + dt * collision_field(vb, gbar / w[:, None], w, cell, cells, dx, C)
+
+    def cond(c):
+        _, err, err_prev, it = c
+        return (it < maxit) & (err > 0) & ((err < err_prev) | (it < 3))
+
+    def body(c):
+        vp, err, _, it = c
+        new = update(vp)
+        return new, jnp.max(jnp.abs(new - vp)), err, it + 1
+
+    vp0 = v + dt * collision_field(v, grad_S(v) / w[:, None], w, cell, cells, dx, C)
+    init = (vp0, jnp.asarray(jnp.inf, v.dtype), jnp.asarray(jnp.inf, v.dtype), 0)
+    vp, err, _, it = jax.lax.while_loop(cond, body, init)
+    return update(vp), it, err

@@ -1,0 +1,78 @@
+r"""Damping rate and frequency of the first Fourier mode of the field, over an automatic window.
+
+The field of a linear standing wave is :math:`E_1(t) \approx A e^{\gamma t}\cos(\omega t + \phi)`
+times a fixed phase. The signal is the projection :math:`s(t) = \operatorname{Re}(E_1(t)\,
+\overline{E_1(0)})/|E_1(0)|`. The window
+
+* starts at the first local maximum of :math:`|s|` after :math:`t = 0` (the faster roots of the
+  dispersion relation have died out by then), and
+* ends at the noise floor: the last peak of :math:`|s|` before the first one that lies above its
+  predecessor, or that departs from the straight line through the earlier log-peaks by more
+  than ``tolerance`` (the sampling noise then competes with the mode).
+
+On the window :math:`s` is fitted by nonlinear least squares (``scipy.optimize.curve_fit``),
+started from the log-peak slope (:math:`\gamma`) and the peak spacing :math:`\pi/\omega`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["fit_damping", "peaks"]
+
+
+def peaks(t: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Indices of the interior local maxima of ``|s|``, refined to nothing (grid points)."""
+    a = np.abs(s)
+    i = np.arange(1, len(a) - 1)
+    return i[(a[i] > a[i - 1]) & (a[i] >= a[i + 1])]
+
+
+def fit_damping(t, mode, tolerance: float = 0.05, min_peaks: int = 3) -> dict:
+    """Fit :math:`\\gamma` and :math:`\\omega` to the complex mode amplitudes ``mode (T,)``.
+
+    Returns ``{"gamma", "omega", "window": [t0, t1], "peaks": n, "amplitude", "phase"}``;
+    ``gamma`` and ``omega`` are NaN when fewer than ``min_peaks`` peaks stand above the noise.
+    """
+    from scipy.optimize import curve_fit
+
+    t = np.asarray(t, float)
+    mode = np.asarray(mode, complex)
+    s = np.real(mode * np.conj(mode[0])) / max(abs(mode[0]), np.finfo(float).tiny)
+    p = peaks(t, s)
+    nan = {"gamma": float("nan"), "omega": float("nan"), "window": [float("nan")] * 2,
+           "peaks": int(len(p)), "amplitude": float("nan"), "phase": float("nan")}
+    if len(p) < min_peaks:
+        return nan
+    logp = np.log(np.abs(s[p]))
+    end = len(p)
+    for j in range(1, len(p)):
+        if logp[j] >= logp[j - 1]:
+            end = j
+            break
+        if j >= 3:
+            slope, icpt = np.polyfit(t[p[:j]], logp[:j], 1)
+            if abs(logp[j] - (icpt + slope * t[p[j]])) > tolerance:
+                end = j
+                break
+    if end < min_peaks:
+        return nan
+    p = p[:end]
+    g0, _ = np.polyfit(t[p], logp[:end], 1)
+    w0 = np.pi / np.mean(np.diff(t[p]))
+    sel = slice(p[0], p[-1] + 1)
+    tt, ss = t[sel], s[sel]
+    a0 = abs(s[p[0]]) * np.exp(-g0 * t[p[0]])
+    phi0 = -w0 * t[p[0]] + (0.0 if s[p[0]] > 0 else np.pi)
+
+    def model(tv, A, g, w, phi):
+        return A * np.exp(g * tv) * np.cos(w * tv + phi)
+
+    try:
+        (A, g, w, phi), _ = curve_fit(model, tt, ss, p0=(a0, g0, w0, phi0), maxfev=20000)
+    except RuntimeError:
+        return nan
+    if A < 0:
+        A, phi = -A, phi + np.pi
+    return {"gamma": float(g), "omega": float(abs(w)), "window": [float(t[p[0]]), float(t[p[-1]])],
+            "peaks": int(len(p)), "amplitude": float(A), "phase": float(np.mod(phi, 2 * np.pi))}

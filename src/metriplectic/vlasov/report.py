@@ -1,0 +1,119 @@
+"""The ``landau-damping`` run as a JSON-ready report, its NetCDF file and its figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..io import atomic_path, atomic_write_with
+from .dispersion import collisional_root, landau_root
+from .fit import fit_damping
+from .simulation import landau_damping, structure_diagnostics
+
+__all__ = ["landau_report", "write_netcdf", "write_plots"]
+
+
+def landau_report(k: float = 0.5, alpha: float = 0.01, particles: int = 20000, cells: int = 32,
+                  collisions: float = 0.0, kernel: str = "maxwell", dt: float = 0.1,
+                  t_end: float = 30.0, h: float = 0.6, substeps: int = 2) -> dict[str, Any]:
+    """Run :func:`~.simulation.landau_damping` and collect series, fit, references, errors."""
+    if kernel != "maxwell" and collisions > 0:
+        raise ValueError(f"kernel: only maxwell is implemented, got {kernel!r}")
+    r = landau_damping(k=k, alpha=alpha, particles=particles, cells=cells,
+                       collisions=collisions, dt=dt, t_end=t_end, h=h, substeps=substeps)
+    fit = fit_damping(r["t"], r["mode1"])
+    if collisions > 0:
+        om = collisional_root(k, collisions)
+        source = "Hermite eigenvalue of the linearised Maxwell-molecule Vlasov-Landau operator"
+    else:
+        om = landau_root(k)
+        source = "root of 1 + (1 + zeta Z(zeta))/k^2 (scipy.special.wofz)"
+    E = r["energy"]
+    P = r["momentum"]
+    from .loading import load_landau
+
+    x0, v0, w0 = load_landau(particles, k, alpha)
+    struct = structure_diagnostics(x0, v0, w0, 2 * np.pi / k, cells, collisions, h)
+    dS = r["collision_entropy_change"]
+    return {
+        "problem": "landau-damping",
+        "k": k, "alpha": alpha, "particles": particles, "cells": cells,
+        "collisions": collisions, "kernel": kernel, "dt": dt, "t_end": float(r["t"][-1]),
+        "t": r["t"], "field_energy": r["field_energy"], "kinetic_energy": r["kinetic_energy"],
+        "energy": E, "momentum": P, "entropy": r["entropy"],
+        "mode1_abs": np.abs(r["mode1"]),
+        "fit": fit,
+        "reference": {"gamma": om.imag, "omega": om.real, "source": source},
+        "energy_error": float(np.max(np.abs(E - E[0])) / abs(E[0])),
+        "momentum_error": np.max(np.abs(P - P[0]), axis=0),
+        "collision_entropy_change_min": float(dS.min()) if collisions > 0 else None,
+        "structure": struct,
+        "stats": {"newton_H_max": int(r["newton_H"].max()),
+                  "residual_H_max": float(r["residual_H"].max()),
+                  "newton_C_max": int(r["newton_C"].max()),
+                  "residual_C_max": float(r["residual_C"].max()),
+                  "velocity_mesh": {"lo": r["mesh"].lo, "h": r["mesh"].h,
+                                    "nodes": r["mesh"].nodes}},
+        "wall_s": r["wall_s"],
+        "pushes_per_s": particles * (len(r["t"]) - 1) / r["wall_s"],
+    }
+
+
+def write_netcdf(rep: dict[str, Any], path: str | Path) -> None:
+    import xarray as xr
+
+    ds = xr.Dataset(
+        {name: ("t", np.asarray(rep[name])) for name in
+         ("field_energy", "kinetic_energy", "energy", "entropy", "mode1_abs")},
+        coords={"t": np.asarray(rep["t"])},
+    )
+    ds["momentum"] = (("t", "component"), np.asarray(rep["momentum"]))
+    ds = ds.assign_coords(component=["x", "y"])
+    for key in ("k", "alpha", "particles", "cells", "collisions", "dt", "kernel"):
+        ds.attrs[key] = rep[key]
+    for key in ("gamma", "omega"):
+        ds.attrs[f"fit_{key}"] = rep["fit"][key]
+        ds.attrs[f"reference_{key}"] = rep["reference"][key]
+    ds.attrs["fit_window"] = np.asarray(rep["fit"]["window"])
+    atomic_write_with(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+
+
+def write_plots(rep: dict[str, Any], directory: str | Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    t = np.asarray(rep["t"])
+    fit = rep["fit"]
+    fig, axes = plt.subplots(3, 1, figsize=(7, 9), sharex=True)
+    ax = axes[0]
+    ax.semilogy(t, rep["field_energy"], lw=1, label="field energy")
+    ax.semilogy(t, np.asarray(rep["mode1_abs"]) ** 2, lw=1, label="|E_1|^2")
+    if np.isfinite(fit["gamma"]):
+        t0, t1 = fit["window"]
+        tw = np.linspace(t0, t1, 50)
+        ax.semilogy(tw, fit["amplitude"] ** 2 * np.exp(2 * fit["gamma"] * tw), "k--",
+                    label=f"fit gamma = {fit['gamma']:.4f}, omega = {fit['omega']:.4f}")
+    ax.legend(fontsize=8)
+    ax.set_ylabel("energy")
+    E = np.asarray(rep["energy"])
+    P = np.asarray(rep["momentum"])
+    axes[1].plot(t, (E - E[0]) / abs(E[0]), label="energy (relative)")
+    axes[1].plot(t, P[:, 0] - P[0, 0], label="momentum x")
+    axes[1].plot(t, P[:, 1] - P[0, 1], label="momentum y")
+    axes[1].legend(fontsize=8)
+    axes[1].set_ylabel("error")
+    axes[2].plot(t, rep["entropy"])
+    axes[2].set_ylabel("regularised entropy")
+    axes[2].set_xlabel("t")
+    fig.tight_layout()
+    path = out / "landau-damping.png"
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    plt.close(fig)
+    return [path]

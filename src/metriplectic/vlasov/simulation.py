@@ -1,0 +1,175 @@
+r"""The collisional Vlasov-Poisson run: Strang splitting of the PIC and collision sub-steps.
+
+One step of length :math:`\Delta t` is :math:`\Phi^H_{\Delta t/2}\circ\Phi^C_{\Delta t}\circ
+\Phi^H_{\Delta t/2}` (:mod:`.pic` and :mod:`.collisions`); without collisions it is one
+:math:`\Phi^H_{\Delta t}`. Both sub-steps conserve the energy
+:math:`H = \sum\tfrac12 w|v|^2 + \tfrac12\Delta x\sum E^2` to round-off, so the composition does.
+The y-momentum is conserved by both exactly; the x-momentum by the collisions exactly and by the
+PIC sub-step up to the grid's aliasing error (see :mod:`.pic`).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import collisions as col
+from . import pic
+from .loading import load_anisotropic, load_landau
+
+__all__ = ["run", "landau_damping", "relaxation", "structure_diagnostics"]
+
+
+def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, steps: int,
+        h: float = 0.6, substeps: int = 2, field: bool = True, maxit: int = 60
+        ) -> dict[str, Any]:
+    """Integrate ``steps`` steps from the particles ``x (N,)``, ``v (N, 2)``, ``w (N,)``.
+
+    ``field=False`` drops the Hamiltonian sub-step (positions frozen): the homogeneous
+    collisional relaxation. The collision sub-step of length ``dt`` is ``substeps``
+    discrete-gradient steps of ``dt / substeps`` (the fixed-point iteration contracts only for
+    ``dt C |v_i - v_j|^2 / h^2`` of order one); ``h`` is the velocity-mesh spacing of the
+    regularised entropy. Returns NumPy time series at ``t = 0, dt, ..., steps dt``.
+    """
+    if dt <= 0 or not np.isfinite(dt):
+        raise ValueError(f"dt: expected a positive step, got {dt}")
+    if cells < 4:
+        raise ValueError(f"cells: expected at least 4 cells, got {cells}")
+    if collisions < 0 or not np.isfinite(collisions):
+        raise ValueError(f"collisions: expected C >= 0, got {collisions}")
+    grid = pic.Grid(float(length), int(cells))
+    x = jnp.asarray(x, float)
+    v = jnp.asarray(v, float)
+    w = jnp.asarray(w, float)
+    vmax = float(np.max(np.abs(np.asarray(v))))
+    nseg = pic.segments_needed(vmax + 1.0, dt, grid)
+    mesh = col.VelocityMesh.covering(vmax, h)
+    E0 = pic.gauss_field(x, w, grid)
+    dx = grid.dx
+    C = float(collisions)
+
+    if substeps < 1:
+        raise ValueError(f"substeps: expected a positive integer, got {substeps}")
+
+    def S_of(x, v, w):
+        return col.entropy(v, w, col.cell_index(x, dx, cells), cells, dx, mesh)
+
+    def diag(x, v, E, w):
+        return dict(field_energy=pic.field_energy(E, grid), kinetic_energy=pic.kinetic_energy(v, w),
+                    momentum=jnp.sum(w[:, None] * v, axis=0), entropy=S_of(x, v, w),
+                    mode1=pic.mode(E, grid, 1), vmax=jnp.max(jnp.abs(v)))
+
+    def step(carry, w):
+        x, v, E = carry
+        zero = jnp.asarray(0.0)
+        if C > 0:
+            if field:
+                x, v, E, it1, r1, c1 = pic.hamiltonian_step(x, v, E, w, 0.5 * dt, grid, nseg, maxit)
+            cell = col.cell_index(x, dx, cells)
+            s_before = col.entropy(v, w, cell, cells, dx, mesh)
+            itc, rc = 0, zero
+            for _ in range(substeps):
+                v, itk, rk = col.collision_step(v, w, cell, dt / substeps, C, cells, dx, mesh)
+                itc, rc = jnp.maximum(itc, itk), jnp.maximum(rc, rk)
+            s_after = col.entropy(v, w, cell, cells, dx, mesh)
+            if field:
+                x, v, E, it2, r2, c2 = pic.hamiltonian_step(x, v, E, w, 0.5 * dt, grid, nseg, maxit)
+                itH, rH, cm = it1 + it2, jnp.maximum(r1, r2), jnp.maximum(c1, c2)
+            else:
+                itH, rH, cm = 0, zero, zero
+        else:
+            x, v, E, itH, rH, cm = pic.hamiltonian_step(x, v, E, w, dt, grid, nseg, maxit)
+            s_before = s_after = zero
+            itc, rc = 0, zero
+        out = diag(x, v, E, w)
+        out.update(collision_entropy_change=s_after - s_before, newton_H=itH, residual_H=rH,
+                   newton_C=itc, residual_C=rc, max_cells=cm)
+        return (x, v, E), out
+
+    t0 = time.perf_counter()
+    # w is an argument, not a closure constant: XLA would otherwise constant-fold the deposits
+    run_jit = jax.jit(lambda c, w: jax.lax.scan(lambda cc, _: step(cc, w), c, None,
+                                                   length=steps))
+    (xf, vf, Ef), series = run_jit((x, v, E0), w)
+    jax.block_until_ready(vf)
+    wall = time.perf_counter() - t0
+    first = {k: np.asarray(val)[None] for k, val in diag(x, v, E0, w).items()}
+    out = {k: np.concatenate([first[k], np.asarray(series[k])]) for k in first}
+    for k in ("collision_entropy_change", "newton_H", "residual_H", "newton_C", "residual_C",
+              "max_cells"):
+        out[k] = np.asarray(series[k])
+    if np.max(out["max_cells"]) > nseg - 1:
+        raise RuntimeError(f"a particle crossed more than {nseg - 1} cells in one step: "
+                           "reduce --dt")
+    if np.max(out["vmax"]) > mesh.inner:
+        raise RuntimeError("a velocity left the entropy mesh: increase its extent (h)")
+    out["t"] = dt * np.arange(steps + 1)
+    out["energy"] = out["field_energy"] + out["kinetic_energy"]
+    out["wall_s"] = wall
+    out["final"] = (np.asarray(xf), np.asarray(vf), np.asarray(Ef))
+    out["mesh"] = mesh
+    out["grid"] = grid
+    return out
+
+
+def landau_damping(k: float = 0.5, alpha: float = 0.01, particles: int = 20000, cells: int = 32,
+                   collisions: float = 0.0, dt: float = 0.1, t_end: float = 30.0,
+                   h: float = 0.6, substeps: int = 2) -> dict[str, Any]:
+    """Linear Landau damping from the quiet start of :math:`(1 + \\alpha\\cos kx) M(v)`."""
+    if t_end <= 0 or not np.isfinite(t_end):
+        raise ValueError(f"t-end: expected a positive time, got {t_end}")
+    x, v, w = load_landau(particles, k, alpha)
+    steps = max(1, int(round(t_end / dt)))
+    return run(x, v, w, length=2 * np.pi / k, cells=cells, collisions=collisions, dt=dt,
+               steps=steps, h=h, substeps=substeps)
+
+
+def relaxation(particles: int = 4000, cells: int = 4, collisions: float = 0.1,
+               tx: float = 1.5, ty: float = 0.5, dt: float = 0.1, t_end: float = 2.0,
+               h: float = 0.6, substeps: int = 2) -> dict[str, Any]:
+    """Homogeneous relaxation of an anisotropic Maxwellian (collisions only, no field).
+
+    Returns the run with ``tx``, ``ty`` series (weighted variances about the mean velocity).
+    """
+    x, v, w = load_anisotropic(particles, 1.0, tx, ty)
+    steps = max(1, int(round(t_end / dt)))
+    # keep each cell's share of particles: positions are spread over the cells, never moved
+    out = run(x, v, w, length=2 * np.pi, cells=cells, collisions=collisions, dt=dt, steps=steps,
+              h=h, substeps=substeps, field=False)
+    return out
+
+
+def structure_diagnostics(x, v, w, length: float, cells: int, collisions: float,
+                          h: float = 0.6) -> dict[str, float]:
+    r"""Sizes of :math:`J\nabla S`, :math:`J\nabla H`, :math:`\mathsf G\nabla H` and
+    :math:`\mathsf G\nabla S` at one state (flat Euclidean norms).
+
+    The particle bracket :math:`\{F, G\} = \sum_i w_i^{-1}(F_{x_i}G_{v_{x,i}} - F_{v_{x,i}}G_{x_i})`
+    gives :math:`J\nabla S = (S_{v_x}/w, -S_x/w)`: the regularised entropy is a function of the
+    velocities, so :math:`J\nabla S \neq 0` and the entropy is not a Casimir. The system is
+    metriplectic only in the weaker split sense (each sub-step keeps its own structure).
+    """
+    grid = pic.Grid(float(length), int(cells))
+    x = jnp.asarray(x, float)
+    v = jnp.asarray(v, float)
+    w = jnp.asarray(w, float)
+    mesh = col.VelocityMesh.covering(float(np.max(np.abs(np.asarray(v)))), h)
+    cell = col.cell_index(x, grid.dx, cells)
+    gS = jax.grad(lambda u: col.entropy(u, w, cell, cells, grid.dx, mesh))(v)
+    E = pic.gauss_field(x, w, grid)
+    # grad_x H by differentiating the field energy of the Gauss field of the positions
+    gHx = jax.grad(lambda y: pic.field_energy(pic.gauss_field(y, w, grid), grid))(x)
+    JgradS = jnp.sqrt(jnp.sum((gS[:, 0] / w) ** 2))
+    JgradH = jnp.sqrt(jnp.sum(v[:, 0] ** 2) + jnp.sum((gHx / w) ** 2))
+    Cn = collisions if collisions > 0 else 1.0
+    GgradH = col.collision_field(v, v, w, cell, cells, grid.dx, Cn)
+    GgradS = col.collision_field(v, gS / w[:, None], w, cell, cells, grid.dx, Cn)
+    del E
+    return {"J_grad_S": float(JgradS), "J_grad_H": float(JgradH),
+            "G_grad_H": float(jnp.sqrt(jnp.sum(GgradH**2))),
+            "G_grad_S": float(jnp.sqrt(jnp.sum(GgradS**2))),
+            "entropy_is_casimir": False}

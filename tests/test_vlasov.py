@@ -1,0 +1,120 @@
+"""Collisionless Vlasov-Poisson PIC: dispersion root, exact energy, Gauss law, Landau damping."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.optimize import fsolve
+from scipy.special import wofz
+
+from metriplectic.vlasov import pic
+from metriplectic.vlasov.dispersion import landau_root
+from metriplectic.vlasov.fit import fit_damping
+from metriplectic.vlasov.loading import load_landau, radical_inverse
+from metriplectic.vlasov.simulation import landau_damping
+
+EPS = np.finfo(float).eps
+
+
+def _root_by_fsolve(k):
+    """The Landau root from wofz by scipy's fsolve on (Re D, Im D), independent of the module."""
+
+    def D(xy):
+        om = xy[0] + 1j * xy[1]
+        zeta = om / (np.sqrt(2) * k)
+        val = 1 + (1 + zeta * 1j * np.sqrt(np.pi) * wofz(zeta)) / k**2
+        return [val.real, val.imag]
+
+    x = fsolve(D, [1.4, -0.1], xtol=1e-13)
+    assert np.max(np.abs(D(x))) < 1e-12
+    return x[0], x[1]
+
+
+def test_landau_root_from_wofz():
+    om, ga = _root_by_fsolve(0.5)
+    root = landau_root(0.5)
+    assert abs(root.real - om) < 1e-10 and abs(root.imag - ga) < 1e-10
+    assert abs(om - 1.4156) < 1e-3 and abs(ga + 0.1533) < 1e-3
+    # negative control: a different wavenumber has a different root
+    assert abs(landau_root(0.4).imag - ga) > 0.05
+
+
+def test_quiet_start_moments():
+    x, v, w = load_landau(4096, 0.5, 0.01)
+    L = 4 * np.pi
+    assert abs(w.sum() - L) < 1e-12
+    n1 = 2 * np.mean(np.exp(-0.5j * x))
+    assert abs(n1 - 0.01) < 1e-6  # the loaded density has exactly the cos perturbation
+    assert np.all(np.abs(np.mean(v, axis=0)) < 5e-3)
+    assert np.all(np.abs(np.var(v, axis=0) - 1) < 5e-3)
+    # the radical inverse is a permutation of the midpoints for a power of the base
+    u = np.sort(radical_inverse(8, 2))
+    assert np.allclose(u, (np.arange(8) + 0.5) / 8)
+
+
+def _state(n=3000, cells=16, alpha=0.2):
+    x, v, w = load_landau(n, 0.5, alpha)
+    grid = pic.Grid(4 * np.pi, cells)
+    x, v, w = jnp.asarray(x), jnp.asarray(v), jnp.asarray(w)
+    return x, v, w, grid, pic.gauss_field(x, w, grid)
+
+
+def _H(v, E, w, grid):
+    return float(pic.kinetic_energy(v, w) + pic.field_energy(E, grid))
+
+
+def test_energy_exact_and_gauss_law_kept():
+    x, v, w, grid, E = _state()
+    H0 = _H(v, E, w, grid)
+    dHmax = 0.0
+    step = jax.jit(lambda x, v, E: pic.hamiltonian_step(x, v, E, w, 0.2, grid, 6))
+    for _ in range(20):  # a strong perturbation (alpha = 0.2), far from linear
+        x, v, E, it, res, cells = step(x, v, E)
+        dHmax = max(dHmax, abs(_H(v, E, w, grid) - H0) / H0)
+    assert dHmax < 20 * EPS
+    # the Ampere field stays the Gauss field of the new positions (charge conservation)
+    assert float(jnp.max(jnp.abs(E - pic.gauss_field(x, w, grid)))) < 1e-13
+    assert float(jnp.max(jnp.abs(v[:, 1] - _state()[1][:, 1]))) == 0.0  # v_y untouched
+
+
+def test_energy_negative_control_unconverged_iteration():
+    x, v, w, grid, E = _state()
+    H0 = _H(v, E, w, grid)
+    # one fixed-point sweep instead of round-off convergence: the identity no longer closes
+    x1, v1, E1, *_ = pic.hamiltonian_step(x, v, E, w, 0.2, grid, 6, maxit=1)
+    assert abs(_H(v1, E1, w, grid) - H0) / H0 > 1e3 * EPS
+
+
+def test_fit_on_synthetic_signal():
+    t = np.arange(0, 30, 0.1)
+    rng = np.random.default_rng(1)
+    noise = 2e-5 * (rng.normal(size=t.size) + 1j * rng.normal(size=t.size))
+    sig = 0.02 * np.exp(-0.15 * t) * np.cos(1.4 * t + 0.3) * 1j + noise
+    fit = fit_damping(t, sig)
+    assert abs(fit["gamma"] + 0.15) < 3e-3 and abs(fit["omega"] - 1.4) < 3e-3
+    assert 15 < fit["window"][1] < 29  # stops at the noise floor (signal 2e-5 near t = 46)
+    # negative control: an undamped signal is not fitted as a damped one
+    flat = fit_damping(t, 0.02 * np.cos(1.4 * t) * 1j + noise)
+    assert not flat["gamma"] < -1e-3  # NaN (no decaying peaks) or a rate near zero
+
+
+@pytest.fixture(scope="module")
+def collisionless():
+    return landau_damping(k=0.5, alpha=0.01, particles=20000, cells=32, dt=0.1, t_end=14.0)
+
+
+def test_collisionless_landau_damping(collisionless):
+    """Looser than the acceptance (3 % / 1 %, met at N = 1e5 in benchmarks/bench_vlasov.py):
+    at N = 2e4 the quiet-start noise reaches the mode near t = 11."""
+    r = collisionless
+    om, ga = _root_by_fsolve(0.5)
+    fit = fit_damping(r["t"], r["mode1"])
+    assert abs(fit["gamma"] - ga) < 0.05 * abs(ga), fit
+    assert abs(fit["omega"] - om) < 0.025 * om, fit
+    E = r["energy"]
+    assert np.max(np.abs(E - E[0])) / E[0] < 1e-12
+    P = r["momentum"]
+    assert np.max(np.abs(P[:, 1] - P[0, 1])) < 1e-14  # y-momentum: exact
+    assert np.max(np.abs(P[:, 0] - P[0, 0])) < 1e-3  # x-momentum: aliasing error only
