@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from metriplectic.vlasov import collisions as col
-from metriplectic.vlasov.dispersion import collision_matrix, collisional_root, hermite_basis
+from metriplectic.vlasov.dispersion import collision_matrix, collisional_root
 from metriplectic.vlasov.loading import load_anisotropic
 from metriplectic.vlasov.simulation import relaxation
 
@@ -58,28 +58,19 @@ def test_metric_degeneracy_and_symmetry(cloud):
     assert float(jnp.max(jnp.abs(bad))) > 1.0
 
 
-def test_collision_step_conserves_and_produces_entropy():
-    x, v, w = load_anisotropic(3000, 1.0, 1.6, 0.6)
+def test_explicit_sweep_breaks_energy_negative_control():
+    """One explicit sweep v + dt G(v) grad S(v) (what an unconverged solve returns) changes the
+    energy by O(dt^2): the exactness below comes from the discrete gradient, not from G."""
+    _, v, w = load_anisotropic(2000, 1.0, 1.6, 0.6)
+    x = np.linspace(0, 2 * np.pi, 2000, endpoint=False)
     cells, dx = 4, 2 * np.pi / 4
-    x, v, w = jnp.asarray(x), jnp.asarray(v), jnp.asarray(w)
-    cell = col.cell_index(x, dx, cells)
+    v, w = jnp.asarray(v), jnp.asarray(w)
+    cell = col.cell_index(jnp.asarray(x), dx, cells)
     mesh = col.VelocityMesh.covering(float(jnp.max(jnp.abs(v))), 0.6)
-    step = jax.jit(lambda u: col.collision_step(u, w, cell, 0.05, 0.1, cells, dx, mesh))
-    S = lambda u: float(col.entropy(u, w, cell, cells, dx, mesh))  # noqa: E731
+    gS = jax.grad(lambda u: col.entropy(u, w, cell, cells, dx, mesh))(v)
+    v1 = v + 0.1 * col.collision_field(v, gS / w[:, None], w, cell, cells, dx, 0.1)
     H = lambda u: float(0.5 * jnp.sum(w[:, None] * u**2))  # noqa: E731
-    Pc = lambda u: np.asarray(jax.ops.segment_sum(w[:, None] * u, cell, num_segments=cells))  # noqa: E731
-    H0, P0 = H(v), Pc(v)
-    s_prev = S(v)
-    for _ in range(5):
-        v, it, res = step(v)
-        assert abs(H(v) - H0) / H0 < 20 * EPS
-        assert np.max(np.abs(Pc(v) - P0)) < 1e-13
-        s = S(v)
-        assert s > s_prev  # strictly: far from equilibrium
-        s_prev = s
-    # negative control: one unconverged sweep breaks the exact energy balance
-    v1, *_ = col.collision_step(v, w, cell, 0.05, 0.1, cells, dx, mesh, maxit=1)
-    assert abs(H(v1) - H0) / H0 > 100 * EPS
+    assert abs(H(v1) - H(v)) / H(v) > 1e4 * EPS
 
 
 def test_hermite_operator_structure():
@@ -101,22 +92,36 @@ def test_hermite_root_converges_and_depends_on_C():
     assert c.imag < b.imag < 0 and b.real < c.real  # more collisions: less damping, lower omega
 
 
-def test_homogeneous_relaxation_rate():
-    """Anisotropy of Maxwell molecules decays as exp(-8 C n t) for any f; the regularised
-    entropy (mesh blob of variance sigma^2 = h^2/4) slows it by T_x T_y / ((T_x + s^2)(T_y + s^2))
-    for a Maxwellian."""
-    tx, ty, C, h, t_end = 1.4, 0.6, 0.2, 0.4, 1.0
-    r = relaxation(particles=3000, cells=4, collisions=C, tx=tx, ty=ty, dt=0.1, t_end=t_end, h=h)
-    x0, v0, _ = load_anisotropic(3000, 1.0, tx, ty)
+def test_homogeneous_relaxation_conserves_and_relaxes():
+    """Anisotropy of Maxwell molecules decays as exp(-8 C n t) for any f. For a Gaussian the
+    particle field with the smoothed entropy (kernel variance s^2 = h^2/4) gives exactly
+    d(Tx - Ty)/dt = -8 C n (Tx - Ty) Tx Ty / ((Tx + s^2)(Ty + s^2)): integrated by scipy here."""
+    from scipy.integrate import solve_ivp
+
+    tx, ty, C, h, t_end = 1.5, 0.5, 0.1, 0.6, 1.0
+    r = relaxation(particles=4000, cells=4, collisions=C, tx=tx, ty=ty, dt=0.1, t_end=t_end, h=h)
+    _, v0, _ = load_anisotropic(4000, 1.0, tx, ty)
     v1 = r["final"][1]
     d0 = np.var(v0[:, 0]) - np.var(v0[:, 1])
     d1 = np.var(v1[:, 0]) - np.var(v1[:, 1])
-    rate = -np.log(d1 / d0) / t_end
+    T = np.var(v0[:, 0]) + np.var(v0[:, 1])
     s2 = h**2 / 4
-    # rate of the mean anisotropy over the run (temperatures relax towards 1)
-    exact = 8 * C
-    assert 0.75 * exact < rate < exact
+
+    def rhs(t, d):
+        a, b = T / 2 + d / 2, T / 2 - d / 2
+        return -8 * C * d * a * b / ((a + s2) * (b + s2))
+
+    smoothed = solve_ivp(rhs, (0, t_end), [d0], rtol=1e-10).y[0, -1]
+    # exact conservation and entropy production in every collision sub-step
     E = r["energy"]
     assert np.max(np.abs(E - E[0])) / E[0] < 1e-13
     assert np.all(r["collision_entropy_change"] > 0)
-    del s2
+    x0 = load_anisotropic(4000, 1.0, tx, ty)[0]
+    cell = np.asarray(col.cell_index(jnp.asarray(x0), 2 * np.pi / 4, 4))
+    w = np.full(4000, 2 * np.pi / 4000)
+    P0 = np.array([np.sum((w[:, None] * v0)[cell == c], axis=0) for c in range(4)])
+    P1 = np.array([np.sum((w[:, None] * v1)[cell == c], axis=0) for c in range(4)])
+    assert np.max(np.abs(P1 - P0)) < 1e-13  # every cell's momentum
+    assert r["newton_C"].max() < 60
+    assert abs(d1 / smoothed - 1) < 0.04
+    assert d1 / (d0 * np.exp(-8 * C * t_end)) > 1.1  # the smoothing bias is real (16 % here)

@@ -30,8 +30,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--t-end", type=positive_float, default=30.0, help="final time (default 30)")
     p.add_argument("--mesh-h", type=positive_float, default=0.6,
                    help="velocity-mesh spacing of the regularised entropy (default 0.6)")
-    p.add_argument("--collision-substeps", type=positive_int, default=2,
-                   help="discrete-gradient collision steps per time step (default 2)")
+    p.add_argument("--collision-substeps", type=positive_int, default=1,
+                   help="discrete-gradient collision steps per time step, halved further "
+                   "automatically when needed (default 1)")
     p.add_argument("--json", action="store_true", help="print the series and the fit as JSON")
     p.add_argument("--out", metavar="F.nc", help="write the diagnostics as NetCDF")
     p.add_argument("--plot", metavar="DIR", help="write field energy, errors and entropy plots")

@@ -57,7 +57,7 @@ from .._jax import enable_x64
 
 enable_x64()
 
-__all__ = ["VelocityMesh", "cell_index", "entropy_cells", "entropy", "collision_field",
+__all__ = ["VelocityMesh", "anderson", "cell_index", "entropy_cells", "entropy", "collision_field",
            "collision_field_pairs", "collision_step"]
 
 
@@ -171,9 +171,52 @@ def collision_field_pairs(v, g, w, cell, dx: float, C: float):
     return (C / dx) * jnp.sum((same * w[None, :])[..., None] * Adg, axis=1)
 
 
+def anderson(G, x0, maxit: int = 80, memory: int = 5):
+    """Fixed point ``x = G(x)`` by Anderson acceleration (type II, ``memory`` last differences),
+    iterated until the update stops shrinking (round-off). ``memory=0`` is plain Picard.
+    Reference: H. F. Walker, P. Ni, SIAM J. Numer. Anal. 49 (2011) 1715, doi:10.1137/10078356X.
+    Returns ``x, iterations, max|G(x) - x|``."""
+    shape = x0.shape
+    n = x0.size
+    m = max(int(memory), 1)
+    flat = lambda x: x.reshape(-1)  # noqa: E731
+    g0 = flat(G(x0))
+    f0 = g0 - flat(x0)
+    dF = jnp.zeros((m, n), x0.dtype)
+    dG = jnp.zeros((m, n), x0.dtype)
+    inf = jnp.asarray(jnp.inf, x0.dtype)
+
+    def cond(c):
+        *_, err, err_prev, it = c
+        return (it < maxit) & (err > 0) & ((err < err_prev) | (it < 3))
+
+    def body(c):
+        x, g, f, dF, dG, err, _, it = c
+        if memory > 0:
+            # least squares min |f - dF^T gamma| on the stored differences (Tikhonov-guarded)
+            A = dF @ dF.T
+            A = A + (1e-14 * jnp.trace(A) + 1e-300) * jnp.eye(m)
+            gamma = jnp.linalg.solve(A, dF @ f)
+            x_new = g - gamma @ dG
+        else:
+            x_new = g
+        g_new = flat(G(x_new.reshape(shape)))
+        f_new = g_new - x_new
+        dF = jnp.roll(dF, 1, axis=0).at[0].set(f_new - f)
+        dG = jnp.roll(dG, 1, axis=0).at[0].set(g_new - g)
+        return x_new, g_new, f_new, dF, dG, jnp.max(jnp.abs(f_new)), err, it + 1
+
+    init = (flat(x0), g0, f0, dF, dG, jnp.max(jnp.abs(f0)), inf, 1)
+    x, g, f, *_, err, _, it = jax.lax.while_loop(cond, body, init)
+    return x.reshape(shape), it, err
+
+
 def collision_step(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMesh,
-                   maxit: int = 80):
-    """One discrete-gradient collision step; returns ``v', iterations, residual``."""
+                   maxit: int = 80, memory: int = 5):
+    """One discrete-gradient collision step; returns ``v', iterations, residual``.
+
+    The implicit equation is solved by Anderson acceleration of the fixed-point map to
+    round-off (plain Picard iteration, ``memory=0``, needs three to four times more sweeps)."""
     S_c = lambda u: entropy_cells(u, w, cell, cells, dx, mesh)  # noqa: E731
     grad_S = jax.grad(lambda u: jnp.sum(S_c(u)))
     S0 = S_c(v)
@@ -188,16 +231,37 @@ def collision_step(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMesh,
         gbar = gs + corr[cell][:, None] * d
         return v + dt * collision_field(vb, gbar / w[:, None], w, cell, cells, dx, C)
 
+    vp0 = v + dt * collision_field(v, grad_S(v) / w[:, None], w, cell, cells, dx, C)
+    vp, it, err = anderson(update, vp0, maxit=maxit, memory=memory)
+    return update(vp), it, err
+
+
+def collision_advance(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMesh,
+                      substeps: int = 1, refinements: int = 3, memory: int = 3):
+    """The collision sub-step of length ``dt``: ``substeps`` discrete-gradient steps, halved up to
+    ``refinements`` times while the fixed-point residual stays above round-off (an unconverged
+    implicit solve would break the exact energy balance). Returns ``v', sweeps, residual,
+    steps used``."""
+    tol = 1e-12 * (1.0 + jnp.max(jnp.abs(v)))
+    zero = jnp.asarray(0.0, v.dtype)
+
+    def attempt(n):
+        # n pieces of dt/n; n is traced, so one compiled collision step serves every level
+        def piece(_, c):
+            u, sweeps, res = c
+            u, it, r = collision_step(u, w, cell, dt / n, C, cells, dx, mesh, memory=memory)
+            return u, sweeps + it, jnp.maximum(res, r)
+
+        return jax.lax.fori_loop(0, n, piece, (v, 0, zero))
+
     def cond(c):
-        _, err, err_prev, it = c
-        return (it < maxit) & (err > 0) & ((err < err_prev) | (it < 3))
+        level, (_, _, res) = c
+        return (level <= refinements) & (res > tol)
 
     def body(c):
-        vp, err, _, it = c
-        new = update(vp)
-        return new, jnp.max(jnp.abs(new - vp)), err, it + 1
+        level, _ = c
+        return level + 1, attempt(substeps * 2**level)
 
-    vp0 = v + dt * collision_field(v, grad_S(v) / w[:, None], w, cell, cells, dx, C)
-    init = (vp0, jnp.asarray(jnp.inf, v.dtype), jnp.asarray(jnp.inf, v.dtype), 0)
-    vp, err, _, it = jax.lax.while_loop(cond, body, init)
-    return update(vp), it, err
+    first = attempt(jnp.asarray(substeps))
+    level, (u, sweeps, res) = jax.lax.while_loop(cond, body, (1, first))
+    return u, sweeps, res, substeps * 2 ** (level - 1)

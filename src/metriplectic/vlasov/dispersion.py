@@ -162,7 +162,7 @@ def _smoothing_1d(order: int, sigma2: float) -> np.ndarray:
 
 
 def smoothing_matrix(degree: int, sigma2: float) -> np.ndarray:
-    """:math:`T_\sigma` in :func:`hermite_basis`: :math:`p \mapsto (pM) * G_\sigma / M_s`."""
+    r""":math:`T_\sigma` in :func:`hermite_basis`: :math:`p \mapsto (pM) * G_\sigma / M_s`."""
     basis = hermite_basis(degree)
     T1 = _smoothing_1d(degree, sigma2)
     index = {b: i for i, b in enumerate(basis)}
@@ -175,7 +175,7 @@ def smoothing_matrix(degree: int, sigma2: float) -> np.ndarray:
 
 
 def vlasov_landau_matrix(k: float, C: float, degree: int, sigma2: float = 0.0):
-    """The linear Vlasov-Poisson-Landau generator in :func:`hermite_basis` (complex); with
+    r"""The linear Vlasov-Poisson-Landau generator in :func:`hermite_basis` (complex); with
     ``sigma2 > 0`` the collision operator of the regularised particle scheme, :math:`L T_\sigma`."""
     L, basis = collision_matrix(degree, C) if C > 0 else (None, hermite_basis(degree))
     if L is not None and sigma2 > 0:

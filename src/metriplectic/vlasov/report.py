@@ -17,7 +17,7 @@ __all__ = ["landau_report", "write_netcdf", "write_plots"]
 
 def landau_report(k: float = 0.5, alpha: float = 0.01, particles: int = 20000, cells: int = 32,
                   collisions: float = 0.0, kernel: str = "maxwell", dt: float = 0.1,
-                  t_end: float = 30.0, h: float = 0.6, substeps: int = 2) -> dict[str, Any]:
+                  t_end: float = 30.0, h: float = 0.6, substeps: int = 1) -> dict[str, Any]:
     """Run :func:`~.simulation.landau_damping` and collect series, fit, references, errors."""
     if kernel != "maxwell" and collisions > 0:
         raise ValueError(f"kernel: only maxwell is implemented, got {kernel!r}")
@@ -53,6 +53,7 @@ def landau_report(k: float = 0.5, alpha: float = 0.01, particles: int = 20000, c
         "stats": {"newton_H_max": int(r["newton_H"].max()),
                   "residual_H_max": float(r["residual_H"].max()),
                   "newton_C_max": int(r["newton_C"].max()),
+                  "collision_substeps_max": int(r["collision_substeps"].max()),
                   "residual_C_max": float(r["residual_C"].max()),
                   "velocity_mesh": {"lo": r["mesh"].lo, "h": r["mesh"].h,
                                     "nodes": r["mesh"].nodes}},

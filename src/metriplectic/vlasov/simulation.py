@@ -25,15 +25,16 @@ __all__ = ["run", "landau_damping", "relaxation", "structure_diagnostics"]
 
 
 def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, steps: int,
-        h: float = 0.6, substeps: int = 2, field: bool = True, maxit: int = 60
+        h: float = 0.6, substeps: int = 1, field: bool = True, maxit: int = 60
         ) -> dict[str, Any]:
     """Integrate ``steps`` steps from the particles ``x (N,)``, ``v (N, 2)``, ``w (N,)``.
 
     ``field=False`` drops the Hamiltonian sub-step (positions frozen): the homogeneous
     collisional relaxation. The collision sub-step of length ``dt`` is ``substeps``
-    discrete-gradient steps of ``dt / substeps`` (the fixed-point iteration contracts only for
-    ``dt C |v_i - v_j|^2 / h^2`` of order one); ``h`` is the velocity-mesh spacing of the
-    regularised entropy. Returns NumPy time series at ``t = 0, dt, ..., steps dt``.
+    discrete-gradient steps of ``dt / substeps``, halved automatically where the implicit
+    solve does not reach round-off (its contraction degrades as ``dt C |v_i - v_j|^2 / h^2``
+    grows); ``h`` is the velocity-mesh spacing of the regularised entropy.
+    Returns NumPy time series at ``t = 0, dt, ..., steps dt``.
     """
     if dt <= 0 or not np.isfinite(dt):
         raise ValueError(f"dt: expected a positive step, got {dt}")
@@ -71,10 +72,8 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
                 x, v, E, it1, r1, c1 = pic.hamiltonian_step(x, v, E, w, 0.5 * dt, grid, nseg, maxit)
             cell = col.cell_index(x, dx, cells)
             s_before = col.entropy(v, w, cell, cells, dx, mesh)
-            itc, rc = 0, zero
-            for _ in range(substeps):
-                v, itk, rk = col.collision_step(v, w, cell, dt / substeps, C, cells, dx, mesh)
-                itc, rc = jnp.maximum(itc, itk), jnp.maximum(rc, rk)
+            v, itc, rc, nsub = col.collision_advance(v, w, cell, dt, C, cells, dx, mesh,
+                                                      substeps)
             s_after = col.entropy(v, w, cell, cells, dx, mesh)
             if field:
                 x, v, E, it2, r2, c2 = pic.hamiltonian_step(x, v, E, w, 0.5 * dt, grid, nseg, maxit)
@@ -84,10 +83,10 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
         else:
             x, v, E, itH, rH, cm = pic.hamiltonian_step(x, v, E, w, dt, grid, nseg, maxit)
             s_before = s_after = zero
-            itc, rc = 0, zero
+            itc, rc, nsub = 0, zero, 0
         out = diag(x, v, E, w)
         out.update(collision_entropy_change=s_after - s_before, newton_H=itH, residual_H=rH,
-                   newton_C=itc, residual_C=rc, max_cells=cm)
+                   newton_C=itc, residual_C=rc, collision_substeps=nsub, max_cells=cm)
         return (x, v, E), out
 
     t0 = time.perf_counter()
@@ -100,7 +99,7 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
     first = {k: np.asarray(val)[None] for k, val in diag(x, v, E0, w).items()}
     out = {k: np.concatenate([first[k], np.asarray(series[k])]) for k in first}
     for k in ("collision_entropy_change", "newton_H", "residual_H", "newton_C", "residual_C",
-              "max_cells"):
+              "collision_substeps", "max_cells"):
         out[k] = np.asarray(series[k])
     if np.max(out["max_cells"]) > nseg - 1:
         raise RuntimeError(f"a particle crossed more than {nseg - 1} cells in one step: "
@@ -118,7 +117,7 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
 
 def landau_damping(k: float = 0.5, alpha: float = 0.01, particles: int = 20000, cells: int = 32,
                    collisions: float = 0.0, dt: float = 0.1, t_end: float = 30.0,
-                   h: float = 0.6, substeps: int = 2) -> dict[str, Any]:
+                   h: float = 0.6, substeps: int = 1) -> dict[str, Any]:
     """Linear Landau damping from the quiet start of :math:`(1 + \\alpha\\cos kx) M(v)`."""
     if t_end <= 0 or not np.isfinite(t_end):
         raise ValueError(f"t-end: expected a positive time, got {t_end}")
@@ -130,7 +129,7 @@ def landau_damping(k: float = 0.5, alpha: float = 0.01, particles: int = 20000, 
 
 def relaxation(particles: int = 4000, cells: int = 4, collisions: float = 0.1,
                tx: float = 1.5, ty: float = 0.5, dt: float = 0.1, t_end: float = 2.0,
-               h: float = 0.6, substeps: int = 2) -> dict[str, Any]:
+               h: float = 0.6, substeps: int = 1) -> dict[str, Any]:
     """Homogeneous relaxation of an anisotropic Maxwellian (collisions only, no field).
 
     Returns the run with ``tx``, ``ty`` series (weighted variances about the mean velocity).

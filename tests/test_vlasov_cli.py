@@ -1,0 +1,46 @@
+"""The ``vlasov`` subcommand: one-line errors, and a small run's JSON contract and files."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from metriplectic.cli import main
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["vlasov", "two-stream"], "PROBLEM"),
+    (["vlasov", "landau-damping", "--kernel", "hard-spheres"], "--kernel"),
+    (["vlasov", "landau-damping", "--kernel", "coulomb", "--collisions", "0.1"], "--kernel"),
+    (["vlasov", "landau-damping", "--alpha", "1.5"], "--alpha"),
+    (["vlasov", "landau-damping", "--collisions", "-1"], "--collisions"),
+    (["vlasov", "landau-damping", "--cells", "2"], "--cells"),
+    (["vlasov", "landau-damping", "--particles", "10"], "--particles"),
+    (["vlasov", "landau-damping", "--dt", "0"], "--dt"),
+    (["vlasov", "landau-damping", "--out", "x.csv"], "--out"),
+])
+def test_bad_input_one_line(argv, needle, capsys):
+    with pytest.raises(SystemExit) as exc:
+        raise SystemExit(main(argv))
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and "\n" not in err
+
+
+def test_small_run_json_and_files(tmp_path, capsys):
+    out = tmp_path / "run.nc"
+    code = main(["vlasov", "landau-damping", "--particles", "2000", "--cells", "16",
+                 "--t-end", "2", "--json", "--out", str(out), "--plot", str(tmp_path / "figs")])
+    assert code == 0
+    rep = json.loads(capsys.readouterr().out)
+    for key in ("t", "field_energy", "kinetic_energy", "energy", "momentum", "entropy"):
+        assert len(rep[key]) == 21, key
+    assert set(rep["fit"]) >= {"gamma", "omega", "window"}
+    assert rep["energy_error"] < 1e-13
+    assert rep["structure"]["entropy_is_casimir"] is False and rep["structure"]["J_grad_S"] > 0
+    assert out.exists() and (tmp_path / "figs" / "landau-damping.png").exists()
+    import xarray as xr
+
+    with xr.open_dataset(out, engine="h5netcdf") as ds:
+        assert ds["energy"].shape == (21,) and ds.attrs["k"] == 0.5
