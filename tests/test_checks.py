@@ -225,7 +225,10 @@ def test_residuals_are_scale_invariant():
     r1 = check_structure(base, states)
     r2 = check_structure(base, 1e3 * states)
     for axiom in AXIOMS[:6]:
-        assert math.isclose(r1[axiom].residual, r2[axiom].residual, rel_tol=1e-9, abs_tol=1e-15)
+        # the semi-definite row sits at its rounding floor here; the equilibration (D^-1/2 G
+        # D^-1/2, docs/checks.md) lifts that floor by the ratio of the row norms (~70 here)
+        floor = 1e-14 if axiom == "G semi-definite" else 1e-15
+        assert math.isclose(r1[axiom].residual, r2[axiom].residual, rel_tol=1e-9, abs_tol=floor)
     assert r2["H null for G"].residual > 0.1
 
 

@@ -51,11 +51,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._jax import enable_x64
+from .probes import lowest_eigenvalue_ratio, probe_values, worst_ratio
 from .system import MetriplecticSystem
 
 enable_x64()
 
-__all__ = ["AXIOMS", "CheckRow", "StructureReport", "check_structure"]
+__all__ = ["AXIOMS", "DENSE_MAX_DIM", "CheckRow", "StructureReport", "check_structure"]
+
+#: Above this dimension ``method="auto"`` takes the probe path even when dense forms exist: the
+#: dense Jacobi check forms :math:`n^3` numbers (8 MB at n = 100, 64 MB at n = 200).
+DENSE_MAX_DIM = 200
 
 #: ``(axiom, bound, meaning)`` for every row, in report order. ``bound`` is ``"upper"`` when the
 #: residual must be at most ``rtol`` and ``"lower"`` when the value must be at least ``-rtol``.
@@ -126,6 +131,12 @@ class StructureReport:
     rtol: float = 1e-10
     system_name: str = "system"
     names: tuple[str, ...] = ()
+    #: The state's dimension n.
+    dim: int = 0
+    #: ``"dense"`` (from the matrices) or ``"probe"`` (matrix-free).
+    method: str = "dense"
+    #: Probe vectors per sample on the probe path (0 on the dense path).
+    n_probes: int = 0
 
     @property
     def passed(self) -> bool:
@@ -152,6 +163,9 @@ class StructureReport:
         return {
             "system": self.system_name,
             "names": list(self.names),
+            "dim": int(self.dim or self.states.shape[1]),
+            "method": self.method,
+            "n_probes": self.n_probes,
             "n_samples": int(self.states.shape[0]),
             "rtol": self.rtol,
             "passed": self.passed,
@@ -174,9 +188,12 @@ class StructureReport:
             first = "  ".join(c.ljust(w) for c, w in zip(cells[:-1], widths, strict=True))
             return f"{first}  {cells[-1]}".rstrip()
 
+        n = int(self.dim or self.states.shape[1])
+        what = f"{n} components {list(self.names)}" if self.names else f"{n} components"
+        how = "dense" if self.method == "dense" else f"probe path, {self.n_probes} probes"
         title = (
-            f"structure check of {self.system_name}: {len(self.names)} components "
-            f"{list(self.names)}, {self.states.shape[0]} samples, rtol {self.rtol:g}"
+            f"structure check of {self.system_name}: {what}, {self.states.shape[0]} samples, "
+            f"rtol {self.rtol:g} ({how})"
         )
         lines = [line(header), *(line(r) for r in body)]
         rule = "-" * max(len(text) for text in lines)
@@ -195,53 +212,56 @@ class StructureReport:
 # ---------------------------------------------------------------------------- the residuals
 
 
-def _norm(x: jax.Array) -> jax.Array:
-    return jnp.sqrt(jnp.sum(x * x))
+def _rownorm(x: jax.Array) -> jax.Array:
+    """Euclidean norm of every row: over all axes but the first."""
+    return jnp.sqrt(jnp.sum((x * x).reshape(x.shape[0], -1), axis=1))
 
 
-def _ratio(num: jax.Array, den: jax.Array) -> jax.Array:
+def _scalar_ratio(num: jax.Array, den: jax.Array) -> jax.Array:
     """``num / den``, with ``0 / 0 = 0``; NaN stays NaN (so it fails)."""
     ok = den > 0
     return jnp.where(ok, num / jnp.where(ok, den, 1.0), jnp.where(num == 0, 0.0, jnp.nan))
 
 
-def _sample_values(system: MetriplecticSystem, z: jax.Array) -> tuple[jax.Array, jax.Array]:
-    r"""The normalised values at one state ``z`` of shape ``(n,)``, in ``AXIOMS`` order, and the
-    symmetrised :math:`\zeta G`, whose eigenvalues (taken on the host by
-    :func:`_semidefinite_values`) fill the "G semi-definite" entry, left 0 here."""
+def _term_size(T: jax.Array, w: jax.Array) -> jax.Array:
+    r""":math:`t_i = \lVert (T_{ij} w_j)_j \rVert`: the size of the terms of :math:`(Tw)_i`."""
+    return jnp.sqrt((T * T) @ (w * w))
+
+
+def _sample_values(system: MetriplecticSystem, z: jax.Array) -> tuple[jax.Array, ...]:
+    r"""The normalised values at one state ``z`` of shape ``(n,)``, in ``AXIOMS`` order, the
+    symmetrised :math:`\zeta G` and its row norms, from which :func:`_semidefinite_values` (on
+    the host) fills the "G semi-definite" entry, left 0 here."""
     J = system.J(z)
     G = system.G(z)
     dJ = jax.jacfwd(system.J)(z)  # dJ[j, k, l] = d_l J_jk
     gH = system.grad_H(z)
     gS = system.grad_S(z)
     zeta = system.zeta
-    aJ, aG, adJ, agH, agS = jnp.abs(J), jnp.abs(G), jnp.abs(dJ), jnp.abs(gH), jnp.abs(gS)
 
-    antisym = _ratio(_norm(J + J.T), _norm(aJ + aJ.T))
+    antisym = worst_ratio(_rownorm(J + J.T), _rownorm(J) + _rownorm(J.T))
 
     t1 = jnp.einsum("il,jkl->ijk", J, dJ)
     t2 = jnp.einsum("jl,kil->ijk", J, dJ)
     t3 = jnp.einsum("kl,ijl->ijk", J, dJ)
-    m1 = jnp.einsum("il,jkl->ijk", aJ, adJ)
-    m2 = jnp.einsum("jl,kil->ijk", aJ, adJ)
-    m3 = jnp.einsum("kl,ijl->ijk", aJ, adJ)
-    jacobi = _ratio(_norm(t1 + t2 + t3), _norm(m1 + m2 + m3))
+    jacobi = worst_ratio(_rownorm(t1 + t2 + t3), _rownorm(t1) + _rownorm(t2) + _rownorm(t3))
 
-    casimir = _ratio(_norm(J @ gS), _norm(aJ @ agS))
+    casimir = worst_ratio(jnp.abs(J @ gS), _term_size(J, gS))
 
-    sym = _ratio(_norm(G - G.T), _norm(aG + aG.T))
+    sym = worst_ratio(_rownorm(G - G.T), _rownorm(G) + _rownorm(G.T))
 
     semidef = jnp.zeros(())  # filled in by _semidefinite_values
 
-    h_null = _ratio(_norm(G @ gH), _norm(aG @ agH))
+    h_null = worst_ratio(jnp.abs(G @ gH), _term_size(G, gH))
 
     zdot = system.vector_field(z)
-    magnitude = aJ @ agH + jnp.abs(zeta) * (aG @ agS)  # size of zdot's terms, no cancellation
-    dH = _ratio(jnp.abs(gH @ zdot), agH @ magnitude)
-    dS = _ratio(gS @ zdot, agS @ magnitude)
+    m = _term_size(J, gH) + jnp.abs(zeta) * _term_size(G, gS)  # size of zdot's terms
+    dH = _scalar_ratio(jnp.abs(gH @ zdot), jnp.abs(gH) @ m)
+    dS = _scalar_ratio(gS @ zdot, jnp.abs(gS) @ m)
 
     values = jnp.stack([antisym, jacobi, casimir, sym, semidef, h_null, dH, dS])
-    return values, 0.5 * zeta * (G + G.T)
+    sym_metric = 0.5 * zeta * (G + G.T)
+    return values, sym_metric, _rownorm(sym_metric)
 
 
 @jax.jit
@@ -254,16 +274,20 @@ def _all_sample_values(system: MetriplecticSystem, states: jax.Array) -> tuple[j
     return jax.vmap(functools.partial(_sample_values, system))(states)
 
 
-def _semidefinite_values(sym_metrics: np.ndarray) -> np.ndarray:
-    r""":math:`\lambda_{\min}/\max|\lambda|` of each symmetric matrix in ``(m, n, n)``; 0 for 0.
+def _semidefinite_values(sym_metrics: np.ndarray, row_norms: np.ndarray) -> np.ndarray:
+    r""":math:`\lambda_{\min}/\max|\lambda|` of each equilibrated :math:`D^{-1/2} M D^{-1/2}`.
 
-    Computed with NumPy rather than inside the compiled function: an eigensolver adds about 40%
-    to the compile time of the check, while a batch of small host eigenproblems is instant.
+    ``sym_metrics`` is ``(m, n, n)``, ``row_norms`` the ``(m, n)`` row norms :math:`D`; a zero
+    row keeps the scale 1 and a zero matrix gives 0. Computed with NumPy rather than inside the
+    compiled function: an eigensolver adds about 40% to the compile time of the check, while a
+    batch of small host eigenproblems is instant.
     """
     out = np.full(sym_metrics.shape[0], np.nan)
     finite = np.all(np.isfinite(sym_metrics), axis=(1, 2))
     if finite.any():
-        eig = np.linalg.eigvalsh(sym_metrics[finite])
+        d = row_norms[finite]
+        s = np.where(d > 0, 1.0 / np.sqrt(np.where(d > 0, d, 1.0)), 1.0)
+        eig = np.linalg.eigvalsh(s[:, :, None] * sym_metrics[finite] * s[:, None, :])
         scale = np.max(np.abs(eig), axis=1)
         safe = np.where(scale > 0, scale, 1.0)
         out[finite] = np.where(scale > 0, eig[:, 0] / safe, 0.0)
@@ -316,6 +340,8 @@ def check_structure(
     radius: float = 0.1,
     seed: int = 0,
     rtol: float = 1e-10,
+    method: Literal["auto", "dense", "probe"] = "auto",
+    n_probes: int = 8,
 ) -> StructureReport:
     r"""Check the complete-metriplectic axioms of ``system`` at a set of states.
 
@@ -372,11 +398,34 @@ def check_structure(
         raise TypeError(f"system: expected a MetriplecticSystem; got {type(system).__name__}")
     if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and rtol > 0):
         raise ValueError(f"rtol: expected a finite number > 0; got {rtol!r}")
+    if method not in ("auto", "dense", "probe"):
+        raise ValueError(f"method: expected 'auto', 'dense' or 'probe'; got {method!r}")
+    if isinstance(n_probes, bool) or int(n_probes) != n_probes or n_probes < 2:
+        raise ValueError(f"n_probes: expected an integer >= 2; got {n_probes!r}")
+    if method == "dense" and not system.has_dense:
+        raise ValueError(
+            "method: 'dense' needs dense forms of J and G, and this system is matrix-free; "
+            "use method='probe' (or 'auto')"
+        )
+    if method == "auto":
+        method = "dense" if system.has_dense and system.dim <= DENSE_MAX_DIM else "probe"
     samples = _sample_states(system, states, around, n_samples, radius, seed)
+    semidef = AXIOMS.index("G semi-definite")
 
-    values, sym_metrics = _all_sample_values(system, jnp.asarray(samples))
-    values = np.array(values)  # (m, 8), writable
-    values[:, AXIOMS.index("G semi-definite")] = _semidefinite_values(np.asarray(sym_metrics))
+    if method == "dense":
+        values, sym_metrics, row_norms = _all_sample_values(system, jnp.asarray(samples))
+        values = np.array(values)  # (m, 8), writable
+        values[:, semidef] = _semidefinite_values(np.asarray(sym_metrics),
+                                                  np.asarray(row_norms))
+    else:
+        values, row_norms = probe_values(system, jnp.asarray(samples),
+                                         jax.random.PRNGKey(int(seed)), int(n_probes))
+        values = np.array(values)
+        row_norms = np.asarray(row_norms)
+        values[:, semidef] = [
+            lowest_eigenvalue_ratio(system, samples[i], row_norms[i], int(seed) + i)
+            for i in range(samples.shape[0])
+        ]
 
     rows = []
     for column, (axiom, bound, meaning) in zip(values.T, _AXIOM_TABLE, strict=True):
@@ -409,5 +458,8 @@ def check_structure(
         states=samples,
         rtol=float(rtol),
         system_name=system.name,
-        names=system.names,
+        names=tuple(system.names or ()),
+        dim=system.dim,
+        method=method,
+        n_probes=int(n_probes) if method == "probe" else 0,
     )
