@@ -151,9 +151,11 @@ SMALL = _small_systems()
 @pytest.mark.parametrize("label", list(SMALL))
 def test_probe_path_gives_the_dense_verdicts(label):
     system, z0 = SMALL[label]
-    radius = 0.05 if label.startswith("zoo") else 0.5
-    dense = check_structure(system, around=z0, n_samples=6, radius=radius, method="dense")
-    probe = check_structure(system, around=z0, n_samples=6, radius=radius, method="probe")
+    # the samples of test_checks.py and test_zoo_thermo.py (which share the dense compilation)
+    kw = dict(n_samples=8, radius=0.05) if label.startswith("zoo") else dict(n_samples=16,
+                                                                             radius=0.5)
+    dense = check_structure(system, around=z0, method="dense", **kw)
+    probe = check_structure(system, around=z0, method="probe", **kw)
     assert (dense.method, probe.method) == ("dense", "probe")
     assert probe.failed() == dense.failed(), dense.format_table() + "\n" + probe.format_table()
     for d, p in zip(dense.rows, probe.rows, strict=True):

@@ -13,6 +13,11 @@ states chosen as follows:
 * otherwise: around the all-ones state with ``--radius 1`` by default, i.e. the ones state plus
   standard-normal draws (the origin is avoided because many systems are degenerate there).
 
+The dense path (from the matrices) runs for systems with dense forms up to 200 components; above
+that, or without dense forms, or with ``--probe``, the matrix-free probe path of
+:mod:`metriplectic.probes` (same rows, same verdicts, memory linear in n). ``--dense`` forces the
+dense path.
+
 Exit status: 0 when every axiom passes, 1 when any fails, 2 for a bad argument (the message is
 one line on stderr, ``metriplectic check: error: ...``).
 """
@@ -20,20 +25,14 @@ one line on stderr, ``metriplectic check: error: ...``).
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import inspect
 import json
 import math
 import re
 import sys
-from pathlib import Path
-from types import ModuleType
 from typing import Any
 
-import numpy as np
-
-from ..checks import check_structure
-from ..system import MetriplecticSystem
+from ._common import UsageError
+from ._loader import load_target
 
 __all__ = ["add_parser", "run"]
 
@@ -52,8 +51,8 @@ exit status: 0 all axioms pass, 1 some axiom fails, 2 bad argument.
 _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 
-class _BadArgument(Exception):
-    """A bad command-line argument: reported on one line, exit status 2."""
+#: A bad command-line argument: reported on one line, exit status 2.
+_BadArgument = UsageError
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -88,10 +87,18 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="relative spread of the samples (default 0.1 around a state, 1 around ones)",
     )
     p.add_argument("--json", action="store_true", help="print the report as JSON")
+    path = p.add_mutually_exclusive_group()
+    path.add_argument("--probe", action="store_const", const="probe", dest="method",
+                      help="matrix-free checks from random probes and Lanczos (the default "
+                      "above 200 components or without dense forms)")
+    path.add_argument("--dense", action="store_const", const="dense", dest="method",
+                      help="checks from the dense matrices (needs their dense forms)")
+    p.add_argument("--n-probes", default="8", metavar="P",
+                   help="probe vectors per sample on the probe path (default 8)")
     if hasattr(p, "_negative_number_matcher"):
         # let "--around -1e3 2 3" through: argparse (before 3.13) takes "-1e3" for an option
         p._negative_number_matcher = _NEGATIVE_NUMBER
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, method="auto")
     return p
 
 
@@ -129,9 +136,12 @@ def _parse_float(text: str, label: str, *, positive: bool) -> float:
     return value
 
 
-def _parse_state(tokens: list[str], system: MetriplecticSystem) -> np.ndarray:
+def _parse_state(tokens: list[str], system: Any) -> Any:
+    import numpy as np
+
     parts = [p for token in tokens for p in re.split(r"[,\s]+", token.strip()) if p]
-    components = f"one per component {list(system.names)}"
+    components = (f"one per component {list(system.names)}" if system.names
+                  else "one per flat component")
     values = []
     for part in parts:
         try:
@@ -149,111 +159,6 @@ def _parse_state(tokens: list[str], system: MetriplecticSystem) -> np.ndarray:
     return np.asarray(values, dtype=np.float64)
 
 
-def _split_target(target: str) -> tuple[Path, str]:
-    example = "e.g. systems.py:rigid_body"
-    if ":" not in target:
-        raise _BadArgument(
-            f"FILE.py:NAME: expected a Python file and a name separated by ':', {example}; "
-            f"got {target!r}"
-        )
-    file_part, name = target.rsplit(":", 1)
-    if not file_part:
-        raise _BadArgument(f"FILE.py:NAME: the file is missing, {example}; got {target!r}")
-    if not name.isidentifier():
-        raise _BadArgument(
-            f"FILE.py:NAME: NAME must be a Python identifier, {example}; got {name!r}"
-        )
-    path = Path(file_part)
-    if not path.is_file():
-        raise _BadArgument(
-            f"FILE.py:NAME: no such file {file_part!r}; expected an existing .py file"
-        )
-    if path.suffix != ".py":
-        raise _BadArgument(f"FILE.py:NAME: expected a .py file; got {file_part!r}")
-    return path, name
-
-
-def _load_module(path: Path) -> ModuleType:
-    stem = re.sub(r"\W", "_", path.stem)
-    module_name = f"_metriplectic_check_{stem}_{abs(hash(str(path.resolve())))}"
-    spec = importlib.util.spec_from_file_location(module_name, path)
-    if spec is None or spec.loader is None:  # pragma: no cover - .py files always get a loader
-        raise _BadArgument(f"FILE.py:NAME: cannot load {str(path)!r} as a Python module")
-    module = importlib.util.module_from_spec(spec)
-    folder = str(path.resolve().parent)
-    sys.modules[module_name] = module
-    sys.path.insert(0, folder)
-    try:
-        spec.loader.exec_module(module)
-    except BaseException as exc:  # user code may raise anything, even SystemExit
-        sys.modules.pop(module_name, None)
-        if isinstance(exc, KeyboardInterrupt):
-            raise
-        raise _BadArgument(
-            f"FILE.py:NAME: importing {str(path)!r} failed: {type(exc).__name__}: {exc}"
-        ) from None
-    finally:
-        if folder in sys.path:
-            sys.path.remove(folder)
-    return module
-
-
-def _candidates(module: ModuleType) -> list[str]:
-    out = []
-    for key, value in vars(module).items():
-        if key.startswith("_"):
-            continue
-        is_local_function = inspect.isfunction(value) and value.__module__ == module.__name__
-        if isinstance(value, MetriplecticSystem) or is_local_function:
-            out.append(key)
-    return out
-
-
-def _resolve(module: ModuleType, name: str, path: Path) -> tuple[MetriplecticSystem, Any]:
-    expected = "a MetriplecticSystem or a zero-argument function returning one or (system, z0)"
-    if not hasattr(module, name):
-        raise _BadArgument(
-            f"NAME: {name!r} is not defined in {str(path)!r}; valid: {_candidates(module)}"
-        )
-    obj = getattr(module, name)
-    if isinstance(obj, MetriplecticSystem):
-        return obj, None
-    if not callable(obj):
-        raise _BadArgument(f"NAME: {name!r} must be {expected}; got {type(obj).__name__}")
-    try:
-        inspect.signature(obj).bind()
-    except TypeError:
-        raise _BadArgument(
-            f"NAME: {name}() must take no arguments ({expected}); its signature is "
-            f"{name}{inspect.signature(obj)}"
-        ) from None
-    except ValueError:  # pragma: no cover - builtins without a signature
-        pass
-    try:
-        result = obj()
-    except Exception as exc:  # user code may raise anything
-        raise _BadArgument(f"NAME: calling {name}() failed: {type(exc).__name__}: {exc}") from None
-    if isinstance(result, MetriplecticSystem):
-        return result, None
-    if (
-        isinstance(result, tuple)
-        and len(result) == 2
-        and isinstance(result[0], MetriplecticSystem)
-    ):
-        system, z0 = result
-        try:
-            z0 = system.check_state(z0, f"z0 returned by {name}()")
-        except ValueError as exc:
-            raise _BadArgument(f"NAME: {exc}") from None
-        if z0.shape != (system.dim,):
-            raise _BadArgument(
-                f"NAME: the z0 returned by {name}() must have shape ({system.dim},); "
-                f"got {z0.shape}"
-            )
-        return system, z0
-    raise _BadArgument(f"NAME: {name}() must return {expected}; got {type(result).__name__}")
-
-
 # ---------------------------------------------------------------------------- the command
 
 
@@ -263,8 +168,9 @@ def _run(args: argparse.Namespace) -> int:
     rtol = _parse_float(args.rtol, "--rtol", positive=True)
     radius = None if args.radius is None else _parse_float(args.radius, "--radius", positive=False)
 
-    path, name = _split_target(args.target)
-    system, z0 = _resolve(_load_module(path), name, path)
+    n_probes = _parse_int(args.n_probes, "--n-probes", 2)
+    name = args.target.rsplit(":", 1)[-1]
+    system, z0 = load_target(args.target)
 
     if args.around is not None:
         around = _parse_state(args.around, system)
@@ -272,12 +178,20 @@ def _run(args: argparse.Namespace) -> int:
         around = z0
     if radius is None:
         radius = 0.1 if around is not None else 1.0
+    import numpy as np
+
+    from ..checks import check_structure
+
     if around is None:
         around = np.ones(system.dim)
+    if args.method == "dense" and not system.has_dense:
+        raise _BadArgument("--dense: this system is matrix-free (no dense form of J or G); "
+                           "use --probe")
 
     try:
         report = check_structure(
-            system, around=around, n_samples=samples, radius=radius, seed=seed, rtol=rtol
+            system, around=around, n_samples=samples, radius=radius, seed=seed, rtol=rtol,
+            method=args.method, n_probes=n_probes,
         )
     except Exception as exc:  # the user's functions may raise anything
         raise _BadArgument(

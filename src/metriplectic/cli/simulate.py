@@ -71,10 +71,21 @@ def run(args: argparse.Namespace) -> int:
     from ..integrators.methods import get_method
     from ..zoo import get_example
 
-    try:
-        ex = get_example(args.name)
-    except KeyError as exc:
-        raise UsageError(f"NAME: {exc.args[0]}") from None
+    if ":" in args.name:  # FILE.py:NAME, the user's own (system, z0)
+        from ..zoo import Example
+        from ._loader import load_target
+
+        system, z0 = load_target(args.name)
+        if z0 is None or args.t_end is None:
+            raise UsageError(f"{args.name}: a user's system needs NAME() returning (system, z0) "
+                             "and --t-end")
+        ex = Example(name=system.name, description="", defaults={}, t_end=args.t_end,
+                     dt=args.t_end / 1000, make=lambda: (system, z0))
+    else:
+        try:
+            ex = get_example(args.name)
+        except KeyError as exc:
+            raise UsageError(f"NAME: {exc.args[0]}") from None
     overrides = parse_set(args.set)
     is_rb = ex.name == "rigid-body"
     if not is_rb:
