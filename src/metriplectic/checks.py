@@ -13,27 +13,31 @@ At every sample state :math:`z` the checker evaluates the eight conditions that 
     \dot H = \nabla H\cdot\dot z = 0, \qquad \dot S = \nabla S\cdot\dot z \ge 0,
 
 and turns each into a dimensionless number. The identities (everything except the two
-inequalities) are measured as
+inequalities) are measured component by component, as
 
 .. math::
 
-    r = \frac{\lVert \textstyle\sum_\alpha t_\alpha \rVert}{\lVert \sum_\alpha |t_\alpha| \rVert},
+    r = \max_i \frac{\lvert \textstyle\sum_\alpha t_{i\alpha} \rvert}
+                    {(\sum_\alpha t_{i\alpha}^2)^{1/2}},
 
-the size of the computed sum of terms :math:`t_\alpha` relative to the size the sum would have
-if none of its terms cancelled (absolute values taken entry by entry; Euclidean / Frobenius
-norms). This ratio lies in :math:`[0, 1]`; it is a few units of machine epsilon when an identity
-holds exactly and the only error is rounding, and of order one when it fails. Because numerator
-and denominator are built from the same terms, it is unchanged by any rescaling of :math:`z`,
-:math:`J`, :math:`G`, :math:`H` or :math:`S` (for homogeneous systems such as the Lie-Poisson
-ones, exactly). A ratio of an exactly-zero quantity (for example :math:`G = 0`, or
-:math:`\nabla S = 0`) is defined to be 0, never NaN.
+the computed sum of the terms :math:`t_{i\alpha}` of component :math:`i` relative to the size of
+those terms (for a row of terms, such as :math:`(J + J^\top)_{i,:}`, norms of rows). It is a few
+units of machine epsilon when an identity holds exactly and the only error is rounding, and of
+order one when it fails; it is unchanged by any rescaling of :math:`z`, :math:`J`, :math:`G`,
+:math:`H` or :math:`S`; and, being per component, a defect in a block whose variables are
+:math:`10^6` times smaller than the others' is not hidden by them. :math:`0/0 = 0`, never NaN.
 
-The inequality :math:`\zeta G \succeq 0` is measured by
-:math:`\lambda_{\min}/\max|\lambda|` of the symmetrised :math:`\zeta G`: metriplectic metrics
-are singular by design (:math:`G\nabla H = 0`), so the zero eigenvalue is computed as
-:math:`\pm\varepsilon\max|\lambda|` and only a tolerance relative to the largest eigenvalue is
-meaningful. :math:`\dot S \ge 0` is measured by :math:`\nabla S\cdot\dot z` divided by the
-no-cancellation size of its terms. Both pass when the value is at least :math:`-\mathrm{rtol}`.
+The inequality :math:`\zeta G \succeq 0` is measured by :math:`\lambda_{\min}/\max|\lambda|` of
+the equilibrated :math:`\hat G = D^{-1/2}\zeta G_{\rm sym}D^{-1/2}`, :math:`D` the row norms:
+metriplectic metrics are singular by design (:math:`G\nabla H = 0`), so only a tolerance
+relative to the largest eigenvalue is meaningful, and the congruence (same inertia, Sylvester)
+keeps an indefinite block :math:`10^{12}` times smaller than its neighbours from reading
+:math:`-10^{-12}`. :math:`\dot S \ge 0` is measured by :math:`\nabla S\cdot\dot z` divided by
+the size of its terms. Both pass when the value is at least :math:`-\mathrm{rtol}`.
+
+Two paths give the same numbers: ``method="dense"`` from the matrices (small systems with dense
+forms), ``method="probe"`` estimated from products :math:`J(z)v`, :math:`G(z)v` with memory
+linear in :math:`n` (:mod:`metriplectic.probes`; Lanczos for the eigenvalue).
 
 See ``docs/checks.md`` for the measured residuals of the rigid body of the seed paper and of a
 set of deliberately broken systems.
@@ -349,24 +353,25 @@ def check_structure(
 
     .. math::
 
-        r_{J^\top=-J} = \frac{\lVert J + J^\top\rVert}{\lVert |J| + |J|^\top\rVert}, \qquad
-        r_{\rm Jacobi} = \frac{\lVert T_{ijk} + T_{jki} + T_{kij}\rVert}
-                              {\lVert |T|_{ijk} + |T|_{jki} + |T|_{kij}\rVert},
-        \quad T_{ijk} = J_{il}\,\partial_l J_{jk},
+        r_{J^\top=-J} = \max_i\frac{\lVert (J + J^\top)_{i,:}\rVert}
+                                   {\lVert J_{i,:}\rVert + \lVert J^\top_{i,:}\rVert}, \qquad
+        r_{\rm Jacobi} = \max_i\frac{\lVert (T^{(1)} + T^{(2)} + T^{(3)})_{i,:,:}\rVert}
+                                    {\textstyle\sum_m \lVert T^{(m)}_{i,:,:}\rVert},
 
-        r_{J\nabla S} = \frac{\lVert J\nabla S\rVert}{\lVert |J|\,|\nabla S|\rVert}, \qquad
-        r_{G^\top=G} = \frac{\lVert G - G^\top\rVert}{\lVert |G| + |G|^\top\rVert}, \qquad
-        v_{\zeta G\succeq0} = \frac{\lambda_{\min}(\zeta G_{\rm sym})}
-                                   {\max|\lambda(\zeta G_{\rm sym})|},
+        r_{J\nabla S} = \max_i\frac{|(J\nabla S)_i|}{t_i(J, \nabla S)}, \qquad
+        v_{\zeta G\succeq0} = \frac{\lambda_{\min}(\hat G)}{\max|\lambda(\hat G)|}, \qquad
+        r_{G\nabla H} = \max_i\frac{|(G\nabla H)_i|}{t_i(G, \nabla H)},
 
-        r_{G\nabla H} = \frac{\lVert G\nabla H\rVert}{\lVert |G|\,|\nabla H|\rVert}, \qquad
         r_{\dot H} = \frac{|\nabla H\cdot\dot z|}{|\nabla H|\cdot m}, \qquad
         v_{\dot S} = \frac{\nabla S\cdot\dot z}{|\nabla S|\cdot m}, \qquad
-        m = |J|\,|\nabla H| + |\zeta|\,|G|\,|\nabla S|,
+        m_i = t_i(J, \nabla H) + |\zeta|\,t_i(G, \nabla S),
 
-    where :math:`|\cdot|` inside a norm is taken entry by entry (``|T|`` means
-    :math:`|J_{il}|\,|\partial_l J_{jk}|` summed over :math:`l`), :math:`\partial_l J` comes from
-    :func:`jax.jacfwd`, :math:`\dot z` is :meth:`MetriplecticSystem.vector_field` and
+    with :math:`r_{G^\top=G}` as the first with :math:`G - G^\top`, :math:`T^{(1)}_{ijk} =
+    J_{il}\partial_l J_{jk}` and its two cyclic companions, the term sizes
+    :math:`t_i(T, w) = (\sum_j T_{ij}^2 w_j^2)^{1/2}`, and
+    :math:`\hat G = D^{-1/2}\tfrac12\zeta(G + G^\top)D^{-1/2}`, :math:`D` its row norms (1 for a
+    zero row). :math:`\partial_l J` comes from :func:`jax.jacfwd` (dense path) or nested JVPs of
+    the operator (probe path), :math:`\dot z` is :meth:`MetriplecticSystem.vector_field` and
     :math:`0/0 = 0`. A residual :math:`r` passes when :math:`\max_s r \le \mathrm{rtol}`; a
     signed value :math:`v` when :math:`\min_s v \ge -\mathrm{rtol}`.
 
@@ -387,6 +392,12 @@ def check_structure(
         The number of samples, their relative spread, and the random seed.
     rtol:
         The tolerance applied to every row.
+    method:
+        ``"dense"`` (from the matrices; needs dense forms of J and G), ``"probe"`` (matrix-free:
+        random probes for the identities, Lanczos for the eigenvalue; memory linear in n), or
+        ``"auto"``: dense when both dense forms exist and n <= :data:`DENSE_MAX_DIM`.
+    n_probes:
+        Probe vectors per sample on the probe path (at least 2).
 
     Returns
     -------
