@@ -49,6 +49,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._jax import enable_x64
+from .stability import classify
 from .zoo import rigid_body_euler as rbe
 from .zoo.rigid_body import check_inertia, rigid_body
 
@@ -342,15 +343,18 @@ def analyse_cycle(inertia: Any = (5.0, 10.0, 1.0), gain: float = 0.1,
     p22_ev = _sorted(np.linalg.eigvals(p22))
     block = jac[np.ix_([0, 2, 3, 5], [0, 2, 3, 5])]  # (dchi1, dchi3, dp1, dp3), as in (22)
     n_neutral = int(np.sum(neutral))
-    decays = deciding.real < -tol
-    grows = deciding.real > tol
-    attracting = bool(n_neutral == 4 and len(deciding) == 2 and np.all(decays))
-    if np.any(ev.real > tol):
-        kind = "saddle" if np.any(ev.real < -tol) else (
-            "repelling" if np.all(grows) and n_neutral == 4 else "unstable")
+    # the shared classifier on the deciding exponents; a cycle family is attracting or repelling
+    # only with exactly the four expected neutral exponents (phase, rate, spin-axis direction)
+    base = classify(deciding, float(np.linalg.norm(jac)), NEUTRAL_RTOL)
+    four_neutral = n_neutral == 4
+    attracting = bool(base == "attracting" and four_neutral and len(deciding) == 2)
+    if base == "saddle":
+        kind = "saddle"
+    elif base == "repelling" or (base == "degenerate" and np.any(deciding.real > tol)):
+        kind = "repelling" if base == "repelling" and four_neutral else "unstable"
     elif attracting:
         kind = "attracting"
-    elif np.all(np.abs(ev.real) <= tol):
+    elif base == "center":
         kind = "centre (neutrally stable)"
     else:
         kind = f"degenerate ({n_neutral} neutral exponents)"

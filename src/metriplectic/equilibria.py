@@ -37,36 +37,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._jax import enable_x64
+from .stability import KINDS, classify
 from .zoo.rigid_body import check_inertia, rigid_body
 
 enable_x64()
 
-__all__ = ["classify", "rigid_body_equilibria"]
-
-#: Kinds reported for an equilibrium on its energy surface.
-KINDS = ("attracting", "saddle", "repelling", "center", "degenerate")
-
-
-def classify(eigenvalues: np.ndarray, scale: float, rtol: float = 1e-9) -> str:
-    """Kind of a fixed point from its on-surface eigenvalues (neutral one already removed).
-
-    Real parts within ``rtol * scale`` of zero count as zero, ``scale`` being the size of the
-    Jacobian. All zero: "center" (oscillation, neither attracting nor repelling); all negative:
-    "attracting"; all positive: "repelling"; both signs: "saddle"; otherwise "degenerate".
-    """
-    re = np.real(eigenvalues)
-    tol = rtol * max(scale, np.finfo(float).tiny)
-    neg, pos = re < -tol, re > tol
-    if not neg.any() and not pos.any():
-        return "center"
-    if neg.all():
-        return "attracting"
-    if pos.all():
-        return "repelling"
-    if neg.any() and pos.any():
-        return "saddle"
-    return "degenerate"
-
+__all__ = ["KINDS", "classify", "rigid_body_equilibria"]
 
 def rigid_body_equilibria(inertia: Any, gain: float, L_norm: float) -> list[dict[str, Any]]:
     """The equilibria :math:`L = \\pm R e_i` with their eigenvalues and kind.

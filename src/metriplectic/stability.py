@@ -1,0 +1,51 @@
+r"""Linear stability from eigenvalues: one classifier for fixed points and for cycles.
+
+Near a fixed point (or, through its Floquet exponents, a periodic orbit) the linearisation
+:math:`\dot{\delta z} = \mathcal J\,\delta z` decides stability through the real parts of the
+*deciding* eigenvalues, those left after the neutral ones (directions along a family of
+equilibria or cycles, the phase of a cycle) are removed:
+
+* every real part below :math:`-\mathrm{tol}`: **attracting** (perturbations decay as
+  :math:`e^{\mathrm{Re}\,\lambda\,t}`);
+* every one above :math:`\mathrm{tol}`: **repelling**;
+* some of each sign: **saddle**;
+* none outside :math:`[-\mathrm{tol}, \mathrm{tol}]`: **center** (oscillation; neither);
+* otherwise (some zero, the others of one sign): **degenerate**, undecided at linear order.
+
+:math:`\mathrm{tol} = \mathrm{rtol}\cdot\mathrm{scale}`, the scale being the size of the Jacobian:
+eigenvalues that vanish in exact arithmetic are computed as a few :math:`\varepsilon` times that
+size (a Jordan block as :math:`\sqrt\varepsilon` times it), so only a relative tolerance is
+meaningful. :func:`metriplectic.equilibria.rigid_body_equilibria` and
+:func:`metriplectic.cycle.analyse_cycle` both classify with :func:`classify`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["KINDS", "classify"]
+
+#: The kinds :func:`classify` returns.
+KINDS = ("attracting", "saddle", "repelling", "center", "degenerate")
+
+
+def classify(eigenvalues: np.ndarray, scale: float, rtol: float = 1e-9) -> str:
+    """Kind of a fixed point or cycle from its deciding eigenvalues (neutral ones removed).
+
+    Real parts within ``rtol * scale`` of zero count as zero, ``scale`` being the size of the
+    Jacobian. All zero (or none left): "center" (oscillation, neither attracting nor repelling);
+    all negative: "attracting"; all positive: "repelling"; both signs: "saddle"; otherwise
+    "degenerate".
+    """
+    re = np.real(np.asarray(eigenvalues))
+    tol = rtol * max(scale, np.finfo(float).tiny)
+    neg, pos = re < -tol, re > tol
+    if not neg.any() and not pos.any():
+        return "center"
+    if neg.all():
+        return "attracting"
+    if pos.all():
+        return "repelling"
+    if neg.any() and pos.any():
+        return "saddle"
+    return "degenerate"
