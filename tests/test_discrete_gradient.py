@@ -527,3 +527,57 @@ def test_refuses_a_system_whose_entropy_is_not_a_casimir():
     )
     with pytest.raises(ValueError, match="needs S to be a Casimir of J"):
         m.integrate(system, [1.0, 0.0], 1.0, method="discrete-gradient", dt=0.1, n_save=10)
+
+
+# ----------------------------------------------------------------------------- matrix-free Newton
+def _chain_operator_only(n: int) -> m.MetriplecticSystem:
+    """The conduction chain with no dense form at all: only the O(N) product of G."""
+    from metriplectic.zoo import conduction
+
+    dense = conduction.conduction_chain(n)
+    return m.MetriplecticSystem(
+        J=None, G=m.Operator(conduction._chain_G_mv), H=dense.energy_fn, S=dense.entropy_fn,
+        shape=(n,), params=dense.params, name="chain-operator-only",
+    )
+
+
+@pytest.mark.parametrize(
+    ("make", "z0"), [(servo_body, L0), (heat_bath_oscillator, BATH_Z0)],
+    ids=["servo-body", "heat-bath"],
+)
+def test_jacobian_free_newton_krylov_matches_dense_lu(make: Any, z0: np.ndarray) -> None:
+    """GMRES on Jacobian-vector products reaches the same steps as the dense LU solve."""
+    system = make()
+    lu = solve(system, z0, t0=0.0, dt=0.1, n_steps=300, linear_solver="lu")
+    kr = solve(system, z0, t0=0.0, dt=0.1, n_steps=300, linear_solver="gmres")
+    assert lu.stats["linear_solver"] == "lu" and kr.stats["linear_solver"] == "gmres"
+    np.testing.assert_allclose(kr.zs, lu.zs, rtol=0, atol=1e-13)
+    assert np.abs(rel_energy_error(system, kr.zs)).max() <= 1e-13
+    assert kr.stats["newton_iterations_max"] <= 5 and kr.stats["newton_stagnated_steps"] == 0
+    assert 0 < kr.stats["krylov_iterations_max"] <= 5 * 3  # at most one 3-vector cycle/Newton
+
+
+def test_matrix_free_chain_conserves_energy_and_matches_the_dense_chain() -> None:
+    """N = 300 > DENSE_MAX: "auto" picks GMRES; a system with only G.v gives the same steps."""
+    from metriplectic.zoo import conduction
+
+    n = 300
+    assert n > dg.DENSE_MAX
+    dense = conduction.conduction_chain(n)
+    z0 = np.log(np.where(np.arange(n) < n // 2, 2.0, 1.0))
+    ref = solve(dense, z0, t0=0.0, dt=0.1, n_steps=50, save_every=5, linear_solver="lu")
+    free = _chain_operator_only(n)
+    res = solve(free, z0, t0=0.0, dt=0.1, n_steps=50, save_every=5)
+    assert res.stats["linear_solver"] == "gmres" and res.stats["jacobian_evaluations"] == 0
+    np.testing.assert_allclose(res.zs, ref.zs, rtol=0, atol=1e-13)
+    H = np.asarray(free.H(res.zs))
+    assert np.abs(H - H[0]).max() <= 16 * EPS * abs(H[0])
+    S = np.asarray(free.S(res.zs))
+    assert np.all(np.diff(S) > 0)
+    # about ten Krylov vectors per Newton correction: the forcing does not over-solve
+    assert res.stats["krylov_iterations"] <= 12 * res.stats["newton_iterations"]
+
+
+def test_unknown_linear_solver_is_a_one_line_error() -> None:
+    with pytest.raises(ValueError, match=r"^linear_solver: expected one of auto, lu, gmres"):
+        solve(servo_body(), L0, t0=0.0, dt=0.1, n_steps=2, linear_solver="cg")

@@ -279,10 +279,12 @@ def test_gimbal_lock_near_miss_threshold():
             assert float(np.max(np.abs(traj.extras["L"] - np.array(L0)))) < 1e-9
 
 
-def test_discrete_gradient_is_refused_for_the_euler_system():
-    system, z0 = rbe.make_euler()
-    with pytest.raises(ValueError, match="Casimir"):
-        rbe.integrate_euler(system, z0, 1.0, method="discrete-gradient", dt=0.1, n_save=10)
+def test_discrete_gradient_runs_split_with_the_chart_guard():
+    """The split discrete-gradient run (tests/test_split.py) also stops at gimbal lock."""
+    chi0 = _euler_zxz(_rot(1, -1e-7) @ _rot(0, 1.0))
+    system, z0 = rbe.make_euler(INERTIA, 0.1, (1.0, 0.0, 0.0), chi0)
+    with pytest.raises(rbe.GimbalLockError, match="gimbal lock"):
+        rbe.integrate_euler(system, z0, 40.0, method="discrete-gradient", dt=0.05, n_save=800)
 
 
 # ---------------------------------------------------------------------------- command line

@@ -17,6 +17,7 @@ from .brackets import (
 )
 from .checks import StructureReport, check_structure
 from .integrate import IntegrationError, integrate
+from .integrators.discrete_gradient import DiscreteGradient
 from .integrators.methods import METHODS, Method, get_method
 from .operators import Operator
 from .state import StateLayout
@@ -30,6 +31,7 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree wi
 
 __all__ = [
     "METHODS",
+    "DiscreteGradient",
     "IntegrationError",
     "Method",
     "MetriplecticSystem",

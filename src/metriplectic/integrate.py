@@ -134,7 +134,7 @@ def integrate(
     z0: Any,
     t_end: float,
     *,
-    method: str = "dopri8",
+    method: Any = "dopri8",
     t0: float = 0.0,
     dt: float | None = None,
     rtol: float | None = None,
@@ -156,7 +156,9 @@ def integrate(
         Final time, ``> t0``.
     method:
         A name in :data:`metriplectic.METHODS`: ``"dopri8"`` (default), ``"tsit5"``,
-        ``"dopri5"``, ``"kvaerno5"`` (implicit, for stiff systems) or ``"discrete-gradient"``.
+        ``"dopri5"``, ``"kvaerno5"`` (implicit, for stiff systems) or ``"discrete-gradient"``;
+        or a configured :class:`metriplectic.DiscreteGradient` (Newton tolerance, linear solver,
+        Strang split).
     dt:
         Fixed step. Required by the discrete-gradient scheme (``(t_end - t0)/dt`` must be an
         integer multiple of ``n_save``); for the diffrax solvers it is the initial step of the
@@ -183,7 +185,17 @@ def integrate(
     """
     if not isinstance(system, MetriplecticSystem):
         raise TypeError(f"system: expected a MetriplecticSystem; got {type(system).__name__}")
+    from .integrators.discrete_gradient import DiscreteGradient
+
+    dg_config = None
+    if isinstance(method, DiscreteGradient):
+        dg_config, method = method, "discrete-gradient"
+    elif not isinstance(method, str):
+        raise TypeError(f"method: expected a method name or metriplectic.DiscreteGradient(...); "
+                        f"got {type(method).__name__}")
     info: Method = get_method(method)
+    if info.family == "discrete-gradient" and dg_config is None:
+        dg_config = DiscreteGradient()
     z0 = system.check_state(z0, "z0")
     if z0.ndim > 2:
         raise ValueError(f"z0: expected shape ({system.dim},) or (B, {system.dim}); got {z0.shape}")
@@ -201,7 +213,7 @@ def integrate(
         if event is not None:
             raise ValueError("event: supported by the diffrax methods only; the discrete-gradient"
                              " scheme runs a fixed number of steps (choose t_end instead)")
-        traj = _integrate_dg(system, z0, t0, t_end, dt, n_save, info)
+        traj = _integrate_dg(system, z0, t0, t_end, dt, n_save, info, dg_config)
     else:
         n_save = DEFAULT_N_SAVE if n_save is None else int(n_save)
         if adaptive is None:
@@ -344,8 +356,11 @@ def _integrate_dg(
     dt: float | None,
     n_save: int | None,
     info: Method,
+    config: Any = None,
 ) -> Trajectory:
     from .integrators import discrete_gradient
+
+    config = discrete_gradient.DiscreteGradient() if config is None else config
 
     if dt is None:
         raise ValueError(
@@ -369,7 +384,8 @@ def _integrate_dg(
         )
     dt_exact = (t_end - t0) / n_steps
     res = discrete_gradient.solve(
-        system, z0, t0=t0, dt=dt_exact, n_steps=n_steps, save_every=n_steps // n_save
+        system, z0, t0=t0, dt=dt_exact, n_steps=n_steps, save_every=n_steps // n_save,
+        **config.options(),
     )
     zs = np.asarray(res.zs)
     ts = np.asarray(res.ts)
@@ -378,4 +394,6 @@ def _integrate_dg(
     stats = {k: (np.asarray(v).tolist() if not isinstance(v, (int, float)) else v)
              for k, v in dict(res.stats).items()}
     stats["dt"] = dt_exact
-    return _trajectory(system, info, ts, zs, H, S, stats)
+    traj = _trajectory(system, info, ts, zs, H, S, stats)
+    traj.method = config.name
+    return traj

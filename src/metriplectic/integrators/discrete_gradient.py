@@ -121,6 +121,7 @@ doi:10.1007/BF02440162.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 import operator
@@ -136,7 +137,15 @@ from ..system import MetriplecticSystem
 
 enable_x64()
 
-__all__ = ["DEFAULT_NEWTON_TOL", "DGResult", "NewtonConvergenceError", "solve"]
+__all__ = [
+    "DEFAULT_NEWTON_TOL",
+    "DENSE_MAX",
+    "DGResult",
+    "DiscreteGradient",
+    "LINEAR_SOLVERS",
+    "NewtonConvergenceError",
+    "solve",
+]
 
 _EPS = float(np.finfo(np.float64).eps)
 _TINY = float(np.finfo(np.float64).tiny)
@@ -153,6 +162,22 @@ _GL_NODE = math.sqrt(0.15)
 _GL_WEIGHT = 5.0 / 18.0
 #: Stagnating corrections are accepted only below this multiple of the tolerance.
 _STAGNATION_FACTOR = 1.0e3
+#: Eisenstat-Walker forcing (choice 2): gamma and the largest forcing term.
+_EW_GAMMA = 0.9
+_ETA_MAX = 0.1
+#: Floors of the forcing term: relative (GMRES resolves a residual only to round-off of its own
+#: right-hand side) and absolute, as a fraction of the Newton tolerance times the scale. A
+#: fraction of 1/2 (Kelley's choice) leaves the accepted step's residual at half the tolerance,
+#: which showed up as energy errors of ~50 eps over 2000 steps (heat-bath oscillator); 1e-3
+#: brings it back to the level of the dense LU solve.
+_ETA_MIN = 1.0e-10
+_OVERSOLVE = 1.0e-3
+#: Largest state solved with dense LU when ``linear_solver="auto"``.
+DENSE_MAX = 256
+#: GMRES restart length and the most restart cycles per Newton correction.
+DEFAULT_RESTART = 10
+DEFAULT_MAX_CYCLES = 20
+LINEAR_SOLVERS = ("auto", "lu", "gmres")
 
 # Newton status codes
 _RUNNING, _CONVERGED, _STAGNATED, _NONFINITE = 0, 1, 2, 3
@@ -243,33 +268,95 @@ def _discrete_field(
     With ``enforce=False`` the plain midpoint tensors are used,
     :math:`\Phi = J(z_m)\bar h + \zeta G(z_m)\bar s` (a negative control only).
     """
-    return _discrete_field_and_size(system, z0, z1, enforce)[0]
+    return _discrete_field_and_size(system, z0, z1, enforce, system.has_dense)[0]
 
 
 def _discrete_field_and_size(
-    system: MetriplecticSystem, z0: jax.Array, z1: jax.Array, enforce: bool = True
+    system: MetriplecticSystem,
+    z0: jax.Array,
+    z1: jax.Array,
+    enforce: bool = True,
+    dense_size: bool = False,
+    part: str = "full",
 ) -> tuple[jax.Array, jax.Array]:
-    r""":math:`\Phi` and the size its terms would have without cancellation,
-    :math:`\max_i (|J||\bar h| + |\zeta||G||\bar s|)_i`: the scale of its rounding error."""
+    r""":math:`\Phi` and the size its terms would have without cancellation.
+
+    ``part`` selects a sub-step of the Strang splitting: ``"hamiltonian"``,
+    :math:`\Phi_H = J(z_m)\bar h` (no projection: :math:`\bar h\cdot\Phi_H = 0` by
+    antisymmetry alone); ``"metric"``, :math:`\Phi_G = \zeta\tilde G\bar s`; ``"full"``,
+    their sum with :math:`\tilde J`.
+
+    Only products :math:`J(z_m)v` and :math:`G(z_m)v` are formed (three of them:
+    :math:`J\bar h`, :math:`J\hat s`, :math:`GP\bar s`), through ``system.apply_J`` and
+    ``system.apply_G``; the projections are the rank-one and rank-two updates of the module
+    docstring, applied to vectors.
+
+    The size is the scale of the rounding error of :math:`\Phi`: with ``dense_size`` (small
+    systems with dense forms, whose Newton Jacobian is dense anyway; the products are then taken
+    with the formed matrices, as before the operator form existed)
+    :math:`\max_i (|J||\bar h| + |\zeta||G||\bar s|)_i`; matrix-free,
+    :math:`\max_i|J\bar h|_i + |\zeta|\max_i|G P\bar s|_i`, which is smaller where the
+    products cancel (the Newton stagnation test then covers the difference).
+    """
     h = _discrete_gradient(system.H, system.grad_H, z0, z1)
     s = _discrete_gradient(system.S, system.grad_S, z0, z1)
     zm = 0.5 * (z0 + z1)
-    J = system.J(zm)
-    G = system.G(zm)
-    size = jnp.max(jnp.abs(J) @ jnp.abs(h) + jnp.abs(system.zeta) * (jnp.abs(G) @ jnp.abs(s)))
+    zeta = system.zeta
+    if dense_size:
+        # small n: the matrices are formed for the size anyway, and products with them keep
+        # the dense path's numbers bit for bit
+        J, G = system.J(zm), system.G(zm)
+        size = jnp.max(jnp.abs(J) @ jnp.abs(h) + jnp.abs(zeta) * (jnp.abs(G) @ jnp.abs(s)))
+
+        def apply_J(v: jax.Array) -> jax.Array:
+            return J @ v
+
+        def apply_G(v: jax.Array) -> jax.Array:
+            return G @ v
+    else:
+        def apply_J(v: jax.Array) -> jax.Array:
+            return system.apply_J(zm, v)
+
+        def apply_G(v: jax.Array) -> jax.Array:
+            return system.apply_G(zm, v)
+
+    if part == "hamiltonian":
+        Jh = apply_J(h)
+        if not dense_size:
+            size = jnp.max(jnp.abs(Jh))
+        else:
+            size = jnp.max(jnp.abs(J) @ jnp.abs(h))
+        return Jh, size
+    if part == "metric":
+        hn, hn2 = _normalised(h)
+        inv_h2 = _safe_ratio(1.0, hn2, hn2 > 0)
+        p = s - hn * (jnp.dot(hn, s) * inv_h2) if enforce else s
+        q = apply_G(p)
+        gt_s = q - hn * (jnp.dot(hn, q) * inv_h2) if enforce else q
+        if not dense_size:
+            size = jnp.abs(zeta) * jnp.max(jnp.abs(q))
+        else:
+            size = jnp.abs(zeta) * jnp.max(jnp.abs(G) @ jnp.abs(s))
+        return zeta * gt_s, size
+    Jh = apply_J(h)
     if not enforce:
-        return J @ h + system.zeta * (G @ s), size
+        Gs = apply_G(s)
+        if not dense_size:
+            size = jnp.max(jnp.abs(Jh)) + jnp.abs(zeta) * jnp.max(jnp.abs(Gs))
+        return Jh + zeta * Gs, size
     # J~ h = J h - [(J s^) (s^.h) - s^ ((J s^).h)] / |s^|^2        (J~ s = 0)
     sn, sn2 = _normalised(s)
-    Js = J @ sn
-    jt_h = J @ h - _safe_ratio(1.0, sn2, sn2 > 0) * (Js * jnp.dot(sn, h) - sn * jnp.dot(Js, h))
+    Js = apply_J(sn)
+    jt_h = Jh - _safe_ratio(1.0, sn2, sn2 > 0) * (Js * jnp.dot(sn, h) - sn * jnp.dot(Js, h))
     # G~ s = P G P s,  P = 1 - h^ h^T / |h^|^2                        (G~ h = 0)
     hn, hn2 = _normalised(h)
     inv_h2 = _safe_ratio(1.0, hn2, hn2 > 0)
     p = s - hn * (jnp.dot(hn, s) * inv_h2)
-    q = G @ p
+    q = apply_G(p)
     gt_s = q - hn * (jnp.dot(hn, q) * inv_h2)
-    return jt_h + system.zeta * gt_s, size
+    if not dense_size:
+        size = jnp.max(jnp.abs(Jh)) + jnp.abs(zeta) * jnp.max(jnp.abs(q))
+    return jt_h + zeta * gt_s, size
 
 
 class _StepInfo(NamedTuple):
@@ -277,6 +364,38 @@ class _StepInfo(NamedTuple):
     status: jax.Array
     residual: jax.Array
     correction: jax.Array
+    krylov: jax.Array
+
+
+class _Linear(NamedTuple):
+    """How the Newton systems are solved, and whether the step is split (static)."""
+
+    kind: str  # "lu" or "gmres"
+    restart: int = 10
+    max_cycles: int = 20
+    dense_size: bool = True
+    split: bool = False
+
+
+def _forcing(k: jax.Array, rnorm: jax.Array, rnorm_prev: jax.Array, eta_prev: jax.Array,
+             floor: jax.Array) -> jax.Array:
+    r"""Eisenstat-Walker forcing term :math:`\eta_k` (their choice 2, with safeguards).
+
+    :math:`\eta_k = \gamma(\|R_k\|/\|R_{k-1}\|)^2`, :math:`\gamma = 0.9`, kept above
+    :math:`\gamma\eta_{k-1}^2` when that is above 0.1 (no sudden over-solving) and below
+    :math:`\eta_{\max} = 0.1`; :math:`\eta_0 = \eta_{\max}`. It is also kept above
+    ``floor`` :math:`= \max(10^{-10}, 10^{-3}\tau\,\mathrm{scale}/\|R_k\|)` (after
+    Kelley 1995, who uses :math:`\tfrac12`): a linear residual far below the Newton tolerance
+    buys nothing, and below the round-off of its right-hand side GMRES stagnates. As
+    :math:`\|R_k\|` falls the ratio falls quadratically, so the last correction is solved to a
+    thousandth of the tolerance and the accepted step's residual is at round-off, where energy
+    conservation needs it (:math:`H(z_1) - H(z_0) = \bar h\cdot R(z_1)`).
+    """
+    ew = _EW_GAMMA * _safe_ratio(rnorm, rnorm_prev, rnorm_prev > 0) ** 2
+    guard = _EW_GAMMA * eta_prev**2
+    eta = jnp.where(guard > 0.1, jnp.maximum(ew, guard), ew)
+    eta = jnp.where(k == 0, _ETA_MAX, jnp.minimum(eta, _ETA_MAX))
+    return jnp.maximum(eta, floor)
 
 
 def _newton_step(
@@ -286,31 +405,86 @@ def _newton_step(
     tol: jax.Array,
     max_newton: jax.Array,
     enforce: bool,
+    linear: _Linear | None = None,
+    part: str = "full",
 ) -> tuple[jax.Array, _StepInfo]:
-    """Solve one implicit step by Newton's method with the exact Jacobian."""
+    """Solve one implicit step (or sub-step ``part``) by Newton's method.
+
+    ``linear.kind == "lu"``: the exact Jacobian (:func:`jax.jacfwd`, an (n, n) matrix) and a
+    dense LU solve (:class:`lineax.LU`). ``"gmres"``: Jacobian-free Newton-Krylov, each
+    correction from :class:`lineax.GMRES` on Jacobian-vector products of the residual
+    (:func:`jax.linearize`, memory O(n)), to the relative accuracy of :func:`_forcing`.
+    """
+    import lineax as lx
+
+    linear = _Linear("lu", dense_size=system.has_dense) if linear is None else linear
 
     def residual(z1: jax.Array) -> tuple[jax.Array, tuple[jax.Array, jax.Array]]:
-        phi, size = _discrete_field_and_size(system, z0, z1, enforce)
+        phi, size = _discrete_field_and_size(system, z0, z1, enforce, linear.dense_size, part)
         r = z1 - z0 - dt * phi
         return r, (r, size)
+
+    def residual_only(z1: jax.Array) -> tuple[jax.Array, jax.Array]:
+        phi, size = _discrete_field_and_size(system, z0, z1, enforce, linear.dense_size, part)
+        return z1 - z0 - dt * phi, size
 
     jac_and_residual = jax.jacfwd(residual, has_aux=True)
     z0_scale = jnp.max(jnp.abs(z0))
 
+    def floor_scale(z1: jax.Array, size: jax.Array) -> jax.Array:
+        # the rounding floor of a correction: the states and the step's terms, whichever is
+        # larger (a state near 0 with an O(1) field, e.g. entropies near 0, needs the latter)
+        scale = jnp.maximum(jnp.maximum(z0_scale, jnp.max(jnp.abs(z1))), _TINY)
+        return jnp.maximum(scale, jnp.abs(dt) * size)
+
+    def correction(k: jax.Array, z1: jax.Array, eta_prev: jax.Array, rnorm_prev: jax.Array
+                   ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array, jax.Array]:
+        """(delta, size, eta, |R|, Krylov steps) at the iterate z1."""
+        if linear.kind == "lu":
+            jac, (r, size) = jac_and_residual(z1)
+            sol = lx.linear_solve(lx.MatrixLinearOperator(jac), r, lx.LU(), throw=False)
+            zero = jnp.asarray(0)
+            return sol.value, size, eta_prev, jnp.max(jnp.abs(r)), zero
+        r, lin, size = jax.linearize(residual_only, z1, has_aux=True)
+        rnorm = jnp.max(jnp.abs(r))
+        floor = jnp.maximum(
+            _ETA_MIN,
+            _OVERSOLVE * tol * floor_scale(z1, size) / jnp.where(rnorm > 0, rnorm, 1.0),
+        )
+        eta = _forcing(k, rnorm, rnorm_prev, eta_prev, floor)
+        # lineax stops when both the residual and the last cycle's update are below atol; the
+        # update test alone would force a second full cycle after every converged one, so the
+        # unknown is scaled, y = w x with w = 1/eta^2, which leaves the residual test (the
+        # forcing condition |R + R' delta| <= eta |R|) as the one that decides
+        w = 1.0 / (eta * eta)
+        operator = lx.FunctionLinearOperator(lambda x: lin(w * x), jax.eval_shape(lambda: z1))
+        solver = lx.GMRES(rtol=0.0, atol=eta, restart=linear.restart,
+                          max_steps=linear.max_cycles)
+
+        def krylov(r: jax.Array) -> tuple[jax.Array, jax.Array]:
+            # solved for r / |r|: lineax treats a residual of 2-norm below eps as zero (an
+            # absolute test), which would skip the last, round-off-sized corrections
+            sol = lx.linear_solve(operator, r / rnorm, solver, throw=False)
+            # lineax counts restart cycles, the first one a dummy that forms no vector
+            restart = min(linear.restart, z1.size)
+            return w * sol.value * rnorm, (sol.stats["num_steps"] - 1) * restart
+
+        def exact(r: jax.Array) -> tuple[jax.Array, jax.Array]:
+            return jnp.zeros_like(r), jnp.asarray(0)
+
+        delta, steps = jax.lax.cond(rnorm > 0, krylov, exact, r)
+        return delta, size, eta, rnorm, steps
+
     def cond(carry: tuple) -> jax.Array:
-        k, _, _, _, status = carry
+        k, _, _, _, status, _, _, _ = carry
         return (status == _RUNNING) & (k < max_newton)
 
     def body(carry: tuple) -> tuple:
-        k, z1, _, prev, _ = carry
-        jac, (r, size) = jac_and_residual(z1)
-        delta = jnp.linalg.solve(jac, r)
+        k, z1, _, prev, _, eta_prev, rnorm_prev, kry = carry
+        delta, size, eta, rnorm, steps = correction(k, z1, eta_prev, rnorm_prev)
         z1_new = z1 - delta
         dn = jnp.max(jnp.abs(delta))
-        # the rounding floor of a correction: the states and the step's terms, whichever is
-        # larger (a state near 0 with an O(1) field, e.g. entropies near 0, needs the latter)
-        scale = jnp.maximum(jnp.maximum(z0_scale, jnp.max(jnp.abs(z1_new))), _TINY)
-        scale = jnp.maximum(scale, jnp.abs(dt) * size)
+        scale = floor_scale(z1_new, size)
         finite = jnp.all(jnp.isfinite(z1_new)) & jnp.isfinite(dn)
         converged = dn <= tol * scale
         stagnated = (k >= 1) & (dn > 0.5 * prev) & (dn <= _STAGNATION_FACTOR * tol * scale)
@@ -319,16 +493,66 @@ def _newton_step(
             _NONFINITE,
             jnp.where(converged, _CONVERGED, jnp.where(stagnated, _STAGNATED, _RUNNING)),
         )
-        return k + 1, z1_new, dn, dn, status
+        return k + 1, z1_new, dn, dn, status, eta, rnorm, kry + steps
 
-    guess = z0 + dt * system.vector_field(z0)
-    init = (jnp.asarray(0), guess, jnp.asarray(jnp.inf), jnp.asarray(jnp.inf), jnp.asarray(0))
-    k, z1, dn, _, status = jax.lax.while_loop(cond, body, init)
-    r, _ = residual(z1)
+    predictor = {"full": system.vector_field, "hamiltonian": system.hamiltonian_field,
+                 "metric": system.dissipative_field}[part]
+    guess = z0 + dt * predictor(z0)
+    inf = jnp.asarray(jnp.inf)
+    init = (jnp.asarray(0), guess, inf, inf, jnp.asarray(0), jnp.asarray(_ETA_MAX), inf,
+            jnp.asarray(0))
+    k, z1, dn, _, status, _, _, kry = jax.lax.while_loop(cond, body, init)
+    r, _ = residual_only(z1)
     info = _StepInfo(
-        iterations=k, status=status, residual=jnp.max(jnp.abs(r)), correction=dn
+        iterations=k, status=status, residual=jnp.max(jnp.abs(r)), correction=dn, krylov=kry
     )
     return z1, info
+
+
+def _step(
+    system: MetriplecticSystem,
+    z0: jax.Array,
+    dt: jax.Array,
+    tol: jax.Array,
+    max_newton: jax.Array,
+    enforce: bool,
+    linear: _Linear,
+) -> tuple[jax.Array, _StepInfo]:
+    r"""One step: the discrete-gradient step, or with ``linear.split`` its Strang splitting
+
+    .. math::
+
+        \Psi_{\Delta t} = \Psi^G_{\Delta t/2}\circ\Psi^H_{\Delta t}\circ\Psi^G_{\Delta t/2},
+
+    :math:`\Psi^H`: :math:`z_1 = z_0 + \Delta t\,J(z_m)\bar h` (energy exact by antisymmetry),
+    :math:`\Psi^G`: :math:`z_1 = z_0 + \Delta t\,\zeta\tilde G\bar s` (energy exact, entropy
+    non-decreasing). Both are symmetric and of order 2, so is their symmetric composition.
+    """
+    if not linear.split:
+        return _newton_step(system, z0, dt, tol, max_newton, enforce, linear)
+    z, infos = z0, []
+    for part, h in (("metric", 0.5 * dt), ("hamiltonian", dt), ("metric", 0.5 * dt)):
+        z, info = _newton_step(system, z, h, tol, max_newton, enforce, linear, part)
+        infos.append(info)
+    oks = [(i.status == _CONVERGED) | (i.status == _STAGNATED) for i in infos]
+    # the first failing sub-step's status, else stagnated if any sub-step stagnated
+    status = jnp.where(
+        oks[0] & oks[1] & oks[2],
+        jnp.where(
+            (infos[0].status == _STAGNATED) | (infos[1].status == _STAGNATED)
+            | (infos[2].status == _STAGNATED), _STAGNATED, _CONVERGED),
+        jnp.where(~oks[0], infos[0].status,
+                  jnp.where(~oks[1], infos[1].status, infos[2].status)),
+    )
+    return z, _StepInfo(
+        iterations=sum(i.iterations for i in infos),
+        status=status,
+        residual=jnp.maximum(jnp.maximum(infos[0].residual, infos[1].residual),
+                             infos[2].residual),
+        correction=jnp.maximum(jnp.maximum(infos[0].correction, infos[1].correction),
+                               infos[2].correction),
+        krylov=sum(i.krylov for i in infos),
+    )
 
 
 def _initial_stats() -> dict[str, jax.Array]:
@@ -338,6 +562,8 @@ def _initial_stats() -> dict[str, jax.Array]:
         "step": i0,
         "iterations": i0,
         "iterations_max": i0,
+        "krylov": i0,
+        "krylov_max": i0,
         "residual_max": jnp.asarray(0.0),
         "stagnated": i0,
         "fail_step": jnp.asarray(-1),
@@ -359,6 +585,7 @@ def _chunk(
     max_newton: jax.Array,
     chunk: int,
     enforce: bool,
+    linear: _Linear,
 ) -> tuple[jax.Array, jax.Array, dict[str, jax.Array]]:
     """Up to ``chunk`` saved states of one trajectory, ``save_every`` steps apart.
 
@@ -371,12 +598,12 @@ def _chunk(
         failed = st["fail_step"] >= 0
 
         def advance(z: jax.Array) -> tuple[jax.Array, _StepInfo]:
-            return _newton_step(system, z, dt, tol, max_newton, enforce)
+            return _step(system, z, dt, tol, max_newton, enforce, linear)
 
         def frozen(z: jax.Array) -> tuple[jax.Array, _StepInfo]:
             zero = jnp.asarray(0)
             return z, _StepInfo(zero, jnp.asarray(_CONVERGED), jnp.asarray(0.0),
-                                jnp.asarray(0.0))
+                                jnp.asarray(0.0), zero)
 
         z1, info = jax.lax.cond(failed, frozen, advance, z)
         ok = (info.status == _CONVERGED) | (info.status == _STAGNATED)
@@ -385,6 +612,8 @@ def _chunk(
             "step": st["step"] + jnp.where(failed | new_fail, 0, 1),
             "iterations": st["iterations"] + info.iterations,
             "iterations_max": jnp.maximum(st["iterations_max"], info.iterations),
+            "krylov": st["krylov"] + info.krylov,
+            "krylov_max": jnp.maximum(st["krylov_max"], info.krylov),
             "residual_max": jnp.where(
                 ok, jnp.maximum(st["residual_max"], info.residual), st["residual_max"]
             ),
@@ -424,11 +653,13 @@ def _run_chunk(
     *,
     chunk: int,
     enforce: bool,
+    linear: _Linear,
 ) -> tuple[jax.Array, jax.Array, dict[str, jax.Array]]:
     """Compiled chunk; the system's parameters, ``dt``, tolerances and counts are all traced."""
 
     def traj(z: jax.Array, st: dict[str, jax.Array]) -> tuple:
-        return _chunk(system, z, st, n_active, save_every, dt, tol, max_newton, chunk, enforce)
+        return _chunk(system, z, st, n_active, save_every, dt, tol, max_newton, chunk, enforce,
+                      linear)
 
     if z.ndim == 1:
         return traj(z, st)
@@ -503,6 +734,32 @@ def _raise_newton_failure(
 
 
 # ----------------------------------------------------------------------------- public API
+@dataclasses.dataclass(frozen=True)
+class DiscreteGradient:
+    """A configured discrete-gradient scheme, accepted by :func:`metriplectic.integrate` as
+    ``method``: the options of :func:`solve` (``newton_tol``, ``max_newton``, ``linear_solver``,
+    ``krylov_restart``, ``split``), validated when the run starts.
+
+    ``integrate(system, z0, t_end, method=DiscreteGradient(linear_solver="gmres"), dt=0.1)``
+    """
+
+    newton_tol: float | None = None
+    max_newton: int = 30
+    linear_solver: str = "auto"
+    krylov_restart: int = DEFAULT_RESTART
+    split: bool = False
+
+    @property
+    def name(self) -> str:
+        """The method's label in results: ``"discrete-gradient"``, or with the split form
+        ``"discrete-gradient (Strang split)"``."""
+        return "discrete-gradient (Strang split)" if self.split else "discrete-gradient"
+
+    def options(self) -> dict[str, Any]:
+        """Keyword arguments for :func:`solve`."""
+        return dataclasses.asdict(self)
+
+
 #: Largest normalised :math:`|J\nabla S| / (|J|\,|\nabla S|)` the scheme accepts at the start.
 CASIMIR_RTOL = 1e-8
 
@@ -515,16 +772,31 @@ def _require_casimir(system: MetriplecticSystem, z: np.ndarray) -> None:
     canonical Euler-angle variables, for instance, S is only an integral of H). Such systems are
     an error, not a silently different motion.
     """
+    if not system.has_poisson:
+        return
     zs = jnp.asarray(z.reshape(-1, system.dim))
-    J, gS = system.J(zs), system.grad_S(zs)
-    num = jnp.linalg.norm(jnp.einsum("bij,bj->bi", J, gS), axis=1)
-    den = jnp.linalg.norm(jnp.einsum("bij,bj->bi", jnp.abs(J), jnp.abs(gS)), axis=1)
+    gS = system.grad_S(zs)
+    if system.has_dense and system.dim <= DENSE_MAX:
+        J = system.J(zs)
+        num = jnp.linalg.norm(jnp.einsum("bij,bj->bi", J, gS), axis=1)
+        den = jnp.linalg.norm(jnp.einsum("bij,bj->bi", jnp.abs(J), jnp.abs(gS)), axis=1)
+    else:
+        # matrix-free: |J grad S| / (|grad S| |J|_est), |J|_est the largest gain |J u|/|u| over
+        # the probes u = grad S, grad H and the all-ones vector (a lower bound of |J|_2)
+        num = jnp.linalg.norm(system.apply_J(zs, gS), axis=1)
+        gain = jnp.zeros_like(num)
+        for u in (gS, system.grad_H(zs), jnp.ones_like(gS)):
+            un = jnp.linalg.norm(u, axis=1)
+            ju = jnp.linalg.norm(system.apply_J(zs, u), axis=1)
+            gain = jnp.maximum(gain, jnp.where(un > 0, ju / jnp.where(un > 0, un, 1.0), 0.0))
+        den = gain * jnp.linalg.norm(gS, axis=1)
     ratio = np.asarray(jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), 0.0))
     if np.any(ratio > CASIMIR_RTOL):
         raise ValueError(
             f"method: the discrete-gradient scheme needs S to be a Casimir of J (J grad S = 0); "
             f"|J grad S| / (|J| |grad S|) = {float(ratio.max()):.2e} at z0 for {system.name}: "
-            "use an adaptive method (dopri8)"
+            "use an adaptive method (dopri8), or the Strang-split form (split=True; "
+            "metriplectic.DiscreteGradient(split=True) in integrate)"
         )
 
 
@@ -538,6 +810,9 @@ def solve(
     save_every: int = 1,
     newton_tol: float | None = None,
     max_newton: int = 30,
+    linear_solver: str = "auto",
+    krylov_restart: int = DEFAULT_RESTART,
+    split: bool = False,
     _enforce_degeneracy: bool = True,
 ) -> DGResult:
     r"""Integrate ``system`` from ``z0`` with the discrete-gradient scheme (fixed step ``dt``).
@@ -561,6 +836,19 @@ def solve(
         (:data:`DEFAULT_NEWTON_TOL`); energy is conserved only to about this level per step.
     max_newton:
         Newton iterations allowed per step.
+    linear_solver:
+        How each Newton correction is solved: ``"lu"``, the exact (n, n) Jacobian and a dense LU
+        factorisation (:class:`lineax.LU`); ``"gmres"``, Jacobian-free Newton-Krylov
+        (:class:`lineax.GMRES` on Jacobian-vector products, memory O(n), an Eisenstat-Walker
+        forcing schedule that tightens to the Newton tolerance); ``"auto"`` (default), LU up to
+        :data:`DENSE_MAX` components, GMRES above.
+    krylov_restart:
+        GMRES restart length (Krylov vectors kept), with ``"gmres"``.
+    split:
+        ``True``: the Strang splitting of :func:`_step` (metric half-step, Hamiltonian step,
+        metric half-step), for systems whose entropy is not a Casimir of J (the unsplit scheme
+        refuses them). Energy stays exact; S is non-decreasing in the metric sub-steps, while the
+        Hamiltonian sub-step changes it by its local error (see ``docs/integrators.md``).
 
     Returns
     -------
@@ -572,7 +860,10 @@ def solve(
         :math:`\|R(z_1)\|_\infty` of an accepted step, in the units of the state),
         ``newton_stagnated_steps``, ``newton_tol``, ``jacobian_evaluations`` and
         ``rhs_evaluations`` (evaluations of the discrete field :math:`\Phi` outside the
-        Jacobians: one per Newton iteration, one final residual and one Euler predictor per step).
+        Jacobians: one per Newton iteration, one final residual and one Euler predictor per step),
+        ``linear_solver`` (the one used), and with GMRES ``krylov_iterations`` (Arnoldi steps,
+        i.e. Jacobian-vector products, counted per restart cycle: an upper bound when a cycle
+        ends early on breakdown), ``krylov_iterations_max`` (on one step) and ``krylov_restart``.
 
     Raises
     ------
@@ -599,13 +890,24 @@ def solve(
             what=f"a finite relative tolerance > 0, or None (default {DEFAULT_NEWTON_TOL:.3g})",
         )
     max_newton_i = _positive_int("max_newton", max_newton)
+    if linear_solver not in LINEAR_SOLVERS:
+        raise ValueError(
+            f"linear_solver: expected one of {', '.join(LINEAR_SOLVERS)}; got {linear_solver!r}"
+        )
+    restart_i = _positive_int("krylov_restart", krylov_restart)
     z = system.check_state(z0, "z0")
     if z.ndim > 2:
         raise ValueError(
             f"z0: expected one state ({system.dim},) or a batch (B, {system.dim}); "
             f"got shape {z.shape}"
         )
-    _require_casimir(system, z)
+    if not split:
+        _require_casimir(system, z)
+    kind = linear_solver
+    if kind == "auto":
+        kind = "lu" if system.dim <= DENSE_MAX else "gmres"
+    linear = _Linear(kind, restart=restart_i, max_cycles=DEFAULT_MAX_CYCLES,
+                     dense_size=kind == "lu" and system.has_dense, split=bool(split))
 
     n_saves = n_steps_i // save_every_i
     batch = int(z.shape[0]) if z.ndim == 2 else None
@@ -629,6 +931,7 @@ def solve(
             jnp.asarray(max_newton_i),
             chunk=chunk,
             enforce=bool(_enforce_degeneracy),
+            linear=linear,
         )
         done += n_active
         if np.any(np.asarray(st["fail_step"]) >= 0):
@@ -651,6 +954,13 @@ def solve(
         "newton_tol": tol_f,
         "jacobian_evaluations": iters,
         "rhs_evaluations": iters + 2 * n_steps_i * n_traj,
+        "linear_solver": kind,
+        "split": bool(split),
     }
+    if kind == "gmres":
+        stats["jacobian_evaluations"] = 0  # linearisations only, no Jacobian is formed
+        stats["krylov_iterations"] = int(host["krylov"].sum())
+        stats["krylov_iterations_max"] = int(host["krylov_max"].max())
+        stats["krylov_restart"] = restart_i
     ts = t0_f + dt_f * save_every_i * np.arange(n_saves + 1, dtype=np.float64)
     return DGResult(ts=ts, zs=zs, stats=stats)

@@ -53,12 +53,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._jax import enable_x64
+from ..operators import Operator
 from ..system import MetriplecticSystem
 from ._example import Example, positive
 
 enable_x64()
 
 __all__ = [
+    "CHAIN_DENSE_MAX",
     "CHAIN_DEFAULTS",
     "EXAMPLES",
     "TWO_BODY_DEFAULTS",
@@ -77,6 +79,8 @@ __all__ = [
 TWO_BODY_DEFAULTS: dict[str, float] = {"c1": 1.0, "c2": 2.0, "kappa": 1.0, "T1": 2.0, "T2": 1.0}
 #: Chain: number of cells, heat capacity and conductance per cell, initial hot/cold halves.
 CHAIN_DEFAULTS: dict[str, float] = {"N": 10, "c": 1.0, "kappa": 1.0, "T_hot": 2.0, "T_cold": 1.0}
+#: Largest chain given a dense form of G (beyond it only the O(N) product exists).
+CHAIN_DENSE_MAX = 2000
 
 
 # ---------------------------------------------------------------------------- two bodies
@@ -150,8 +154,17 @@ def _make_two(
 
 
 # ---------------------------------------------------------------------------- chain
-def _chain_J(z: jax.Array, p: Any) -> jax.Array:
-    return jnp.zeros((z.shape[0], z.shape[0]), dtype=z.dtype)
+def _chain_G_mv(z: jax.Array, v: jax.Array, p: Any) -> jax.Array:
+    r""":math:`Gv` in O(N): each edge :math:`(i, i+1)` adds :math:`\kappa T_iT_{i+1}(u\cdot v)u`.
+
+    With :math:`u\cdot v = v_i/T_i - v_{i+1}/T_{i+1}` the edge's flux is
+    :math:`w = \kappa(T_{i+1}v_i - T_iv_{i+1})`, and it adds :math:`w/T_i` to cell :math:`i` and
+    :math:`-w/T_{i+1}` to cell :math:`i+1`.
+    """
+    T = jnp.exp(z / p["c"])
+    w = p["kappa"] * (T[1:] * v[:-1] - T[:-1] * v[1:])
+    # shifted copies rather than scatter-adds, which XLA runs several times slower on CPU
+    return jnp.pad(w / T[:-1], (0, 1)) - jnp.pad(w / T[1:], (1, 0))
 
 
 def _chain_G(z: jax.Array, p: Any) -> jax.Array:
@@ -172,8 +185,11 @@ def conduction_chain(n: int = 10, c: float = 1.0, kappa: float = 1.0) -> Metripl
     if isinstance(n, bool) or float(n) != int(n) or int(n) < 2:
         raise ValueError(f"N: expected an integer number of cells >= 2; got {n!r}")
     n = int(n)
+    # the product is matrix-free; the (N, N) matrix is offered only while it is small
+    G = Operator(_chain_G_mv, dense=_chain_G if n <= CHAIN_DENSE_MAX else None,
+                 name="conduction-chain G")
     return MetriplecticSystem(
-        J=_chain_J, G=_chain_G, H=_chain_H, S=_sum_S,
+        J=None, G=G, H=_chain_H, S=_sum_S,
         names=tuple(f"S{i + 1}" for i in range(n)), zeta=1.0,
         params={"c": positive("c", c), "kappa": positive("kappa", kappa)},
         name="conduction-chain", description=f"1-D heat conduction, {n} cells, insulated ends",
@@ -198,11 +214,18 @@ def chain_rates(system: MetriplecticSystem) -> np.ndarray:
 
 
 def chain_exact(system: MetriplecticSystem, z0: Any, t: Any) -> np.ndarray:
-    r"""Exact entropies: each cosine mode of :math:`T` decays as :math:`e^{-\lambda_m t}`."""
-    V = chain_modes(system.dim)
-    a0 = V @ temperatures(system, z0)
+    r"""Exact entropies: each cosine mode of :math:`T` decays as :math:`e^{-\lambda_m t}`.
+
+    The mode amplitudes are the orthonormal DCT-II of :math:`T(0)` (the rows of
+    :func:`chain_modes`), computed by :func:`scipy.fft.dct` in :math:`O(N\log N)` without the
+    :math:`(N, N)` basis; shape ``t.shape + (N,)``.
+    """
+    from scipy.fft import dct, idct
+
+    a0 = dct(temperatures(system, z0), type=2, norm="ortho")
     t = np.asarray(t, dtype=float)
-    T = (a0 * np.exp(-np.multiply.outer(t, chain_rates(system)))) @ V
+    decay = np.exp(-np.multiply.outer(t, chain_rates(system)))
+    T = idct(a0 * decay, type=2, norm="ortho", axis=-1)
     return float(system.params["c"]) * np.log(T)
 
 

@@ -410,7 +410,7 @@ def integrate_euler(
     z0: Any,
     t_end: float,
     *,
-    method: str = "dopri8",
+    method: Any = "dopri8",
     dt: float | None = None,
     rtol: float | None = None,
     atol: float | None = None,
@@ -423,8 +423,10 @@ def integrate_euler(
     :math:`\arcsin(\text{gimbal\_tol})` of the ends of its starting interval
     :math:`(k\pi, (k+1)\pi)`, or has left it (a step across the singular set), and a
     :class:`GimbalLockError` giving the time and the state is raised. The discrete-gradient
-    scheme is refused (ValueError): its projected Poisson tensor assumes :math:`J\nabla S = 0`,
-    false here, and would remove the rotation about :math:`L` from the motion. The returned
+    scheme runs in its Strang-split form (``DiscreteGradient(split=True)``, method label
+    ``"discrete-gradient (Strang split)"``): the unsplit scheme's projected Poisson tensor assumes
+    :math:`J\nabla S = 0`, false here, and would remove the rotation about :math:`L` from the
+    motion; its fixed steps are checked for the chart on the saved states. The returned
     trajectory's
     ``extras`` hold ``"chi"`` (T, 3), ``"p"`` (T, 3) and ``"L"`` (T, 3), the mapped body angular
     momentum :math:`L = D(\chi)^{-\top}p`.
@@ -442,21 +444,29 @@ def integrate_euler(
         raise ValueError(f"z0: expected one state of shape (6,); got shape {z0.shape}")
     _check_chi(z0[:3], tol)
     sector = _chart_sector(float(z0[0]))
-    info = get_method(method)
-    if info.family == "discrete-gradient":
-        raise ValueError(
-            "method: the discrete-gradient scheme cannot integrate the Euler-angle system: its "
-            "modified Poisson tensor assumes J grad S = 0 (S a Casimir), but in canonical "
-            "variables S = C(L^2) is only an integral of H, so the projection removes the "
-            "rotation about L from the motion (L stays right, the angles go wrong); use dopri8, "
-            "tsit5, dopri5 or kvaerno5"
-        )
-    traj = integrate(system, z0, t_end, method=method, dt=dt, rtol=rtol, atol=atol,
-                     n_save=n_save, event=_make_event(tol, sector))
-    t_final = float(np.asarray(traj.stats["t_final"]))
-    z_final = np.asarray(traj.stats["z_final"], dtype=float)
-    if t_final < float(t_end) or bool(_locked(z_final, tol, sector)):
-        raise _lock_error(traj, t_final, z_final, tol, sector)
+    from ..integrators.discrete_gradient import DiscreteGradient
+
+    if isinstance(method, DiscreteGradient) or get_method(method).family == "discrete-gradient":
+        # S is not a Casimir of the canonical J here: the unsplit scheme's projected Poisson
+        # tensor would remove the rotation about L; the Strang split needs no such projection
+        config = method if isinstance(method, DiscreteGradient) else DiscreteGradient()
+        config = DiscreteGradient(**(config.options() | {"split": True}))
+        traj = integrate(system, z0, t_end, method=config, dt=dt, n_save=n_save)
+        locked = _locked(traj.z, tol, sector)
+        if np.any(locked):  # the fixed-step run is checked on its saved states
+            j = int(np.argmax(locked))
+            cut = Trajectory(t=traj.t[:j], z=traj.z[:j], energy=traj.energy[:j],
+                             entropy=traj.entropy[:j], names=traj.names, layout=traj.layout,
+                             method=traj.method, system=traj.system, params=traj.params,
+                             stats=traj.stats)
+            raise _lock_error(cut, float(traj.t[j]), traj.z[j], tol, sector)
+    else:
+        traj = integrate(system, z0, t_end, method=method, dt=dt, rtol=rtol, atol=atol,
+                         n_save=n_save, event=_make_event(tol, sector))
+        t_final = float(np.asarray(traj.stats["t_final"]))
+        z_final = np.asarray(traj.stats["z_final"], dtype=float)
+        if t_final < float(t_end) or bool(_locked(z_final, tol, sector)):
+            raise _lock_error(traj, t_final, z_final, tol, sector)
     traj.extras["chi"] = traj.z[:, :3].copy()
     traj.extras["p"] = traj.z[:, 3:].copy()
     traj.extras["L"] = np.asarray(body_momentum(traj.z))
