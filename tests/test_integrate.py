@@ -94,3 +94,51 @@ def test_errors():
     with pytest.raises(ValueError, match="event: supported by the diffrax methods only"):
         integrate(system, L0, 1.0, method="discrete-gradient", dt=0.1,
                   event=lambda t, z, s: z[0] > 1)
+
+
+# ----------------------------------------------------------------------------- declared traits
+def _bath():
+    """Damped oscillator heating a bath (non-quadratic H; see tests/test_discrete_gradient.py)."""
+    from test_discrete_gradient import BATH_Z0, heat_bath_oscillator
+
+    return heat_bath_oscillator(), BATH_Z0
+
+
+@pytest.mark.parametrize("name", sorted(METHODS))
+def test_declared_energy_and_entropy_traits_hold(name):
+    """conserves_energy: the energy error is a few eps over 20 time units; entropy_monotone:
+    S never falls by more than 2 ulp on any step. Methods declaring neither are only required
+    to stay finite here (their accuracy is the order and tolerance tests' business)."""
+    m = get_method(name)
+    system, z0 = _bath()
+    kw = {"dt": 0.05} if m.family == "discrete-gradient" else {}
+    traj = integrate(system, z0, 20.0, method=name, n_save=400, **kw)
+    assert np.all(np.isfinite(traj.z))
+    if m.conserves_energy:
+        assert traj.energy_error().max() <= 64 * np.finfo(float).eps
+    if m.entropy_monotone:
+        S = np.asarray(traj.entropy)
+        assert np.all(np.diff(S) >= -2 * np.spacing(np.abs(S[1:])))
+
+
+def test_trait_check_fails_for_an_undeclared_property():
+    """Negative control: dopri5 at its default tolerances does not conserve H to 64 eps."""
+    system, z0 = _bath()
+    traj = integrate(system, z0, 20.0, method="dopri5", n_save=400, rtol=1e-8, atol=1e-8)
+    assert traj.energy_error().max() > 64 * np.finfo(float).eps
+
+
+def test_configured_discrete_gradient_objects():
+    import metriplectic as mp
+
+    system, z0 = _bath()
+    plain = integrate(system, z0, 5.0, method="discrete-gradient", dt=0.05, n_save=10)
+    kr = integrate(system, z0, 5.0, method=mp.DiscreteGradient(linear_solver="gmres"),
+                   dt=0.05, n_save=10)
+    assert plain.stats["linear_solver"] == "lu" and kr.stats["linear_solver"] == "gmres"
+    assert kr.method == "discrete-gradient"
+    np.testing.assert_allclose(kr.z, plain.z, rtol=0, atol=1e-13)
+    with pytest.raises(ValueError, match="^newton_tol: "):
+        integrate(system, z0, 5.0, method=mp.DiscreteGradient(newton_tol=-1.0), dt=0.05)
+    with pytest.raises(TypeError, match="^method: expected a method name"):
+        integrate(system, z0, 5.0, method=3, dt=0.05)
