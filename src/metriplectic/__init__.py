@@ -26,6 +26,7 @@ if TYPE_CHECKING:  # the eager imports, for type checkers and readers
     from .checks import StructureReport, check_structure
     from .control import ControlResult, simulate_control
     from .integrate import IntegrationError, integrate
+    from .integrators.discrete_gradient import DiscreteGradient
     from .integrators.methods import METHODS, Method, get_method
     from .landau.system import landau_system
     from .operators import Operator
@@ -48,6 +49,7 @@ _EXPORTS: dict[str, str] = {
     "simulate_control": ".control",
     "IntegrationError": ".integrate",
     "integrate": ".integrate",
+    "DiscreteGradient": ".integrators.discrete_gradient",
     "METHODS": ".integrators.methods",
     "Method": ".integrators.methods",
     "get_method": ".integrators.methods",
@@ -63,6 +65,7 @@ _EXPORTS: dict[str, str] = {
 __all__ = [
     "METHODS",
     "ControlResult",
+    "DiscreteGradient",
     "IntegrationError",
     "Method",
     "MetriplecticSystem",
