@@ -81,8 +81,13 @@ def inertia_error():
     sel = [r for r in rows if r["which"] == "I1"]
     eps = [r["eps"] for r in sel]
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
-    ax[0].plot(eps, [np.nan if r["time_to_1deg"] is None else r["time_to_1deg"] for r in sel],
-               "o-")
+    t1 = [np.nan if r["time_to_1deg"] is None else r["time_to_1deg"] for r in sel]
+    on1 = [r["final_axis"] == 1 for r in sel]
+    ax[0].plot([e for e, k in zip(eps, on1) if k], [t for t, k in zip(t1, on1) if k], "o-",
+               label="aligns with axis 1")
+    ax[0].plot([e for e, k in zip(eps, on1) if not k], [t for t, k in zip(t1, on1) if not k],
+               "rx", ms=9, label="aligns with another axis")
+    ax[0].legend(fontsize=8)
     ax[0].set_xlabel(r"relative error of $\hat I_1$")
     ax[0].set_ylabel("time to 1 degree")
     ax[0].set_title(f"servo g={G}, I=(10,5,1), L0={L0}")
