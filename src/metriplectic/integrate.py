@@ -27,6 +27,7 @@ from ._jax import enable_x64
 from .integrators.methods import Method, get_method
 from .system import MetriplecticSystem
 from .trajectory import Trajectory
+from .validation import finite_float
 
 enable_x64()
 
@@ -60,8 +61,7 @@ class _EventCond(eqx.Module):
         return self.fn(t, y, args)
 
 
-@eqx.filter_jit
-def _diffrax_solve(
+def _diffrax_solve_impl(
     system: MetriplecticSystem,
     z0: jax.Array,
     ts: jax.Array,
@@ -106,6 +106,61 @@ def _diffrax_solve(
     if z0.ndim == 1:
         return one(z0)
     return jax.vmap(one)(z0)
+
+
+def _solver_and_controller(info: Method, rtol: float, atol: float, adaptive: bool) -> tuple:
+    import diffrax
+
+    assert info.solver is not None
+    solver = info.solver()
+    if adaptive:
+        controller = diffrax.PIDController(rtol=rtol, atol=atol)
+    else:
+        controller = diffrax.ConstantStepSize()
+        if info.implicit:
+            # diffrax's default chord iteration (stale Jacobian) diverges when a failed step
+            # cannot be rejected; a full Newton iteration converges at the same steps
+            import optimistix as optx
+
+            solver = eqx.tree_at(lambda s: s.root_finder, solver, optx.Newton(rtol, atol))
+    return solver, controller
+
+
+def _cached_diffrax_solve(
+    system: MetriplecticSystem, z0: np.ndarray, ts: np.ndarray, info: Method, rtol: float,
+    atol: float, adaptive: bool, dt: float | None, max_steps: int, event: Callable | None,
+) -> tuple:
+    """The solve as one compiled program of flat arrays, kept in the compiled-program cache.
+
+    A repeated call (same system functions, shapes, method and options, in this process or a
+    later one) loads the executable instead of importing diffrax, tracing and compiling; see
+    :mod:`metriplectic._cache`. Returns ``(ys, ts_out, failed, steps, accepted, rejected,
+    t_final, H(ys), S(ys))``.
+    """
+    from . import _cache
+
+    dynamic, static = eqx.partition(system, eqx.is_array)
+    leaves, treedef = jax.tree_util.tree_flatten(dynamic)
+    args = (*(jnp.asarray(leaf) for leaf in leaves), jnp.asarray(z0), jnp.asarray(ts))
+
+    def build() -> Callable[..., tuple]:
+        solver, controller = _solver_and_controller(info, rtol, atol, adaptive)
+
+        def program(*flat: jax.Array) -> tuple:
+            *values, z0_, ts_ = flat
+            sys_ = eqx.combine(jax.tree_util.tree_unflatten(treedef, values), static)
+            ys, ts_out, failed, stats, t_final = _diffrax_solve_impl(
+                sys_, z0_, ts_, solver, controller, dt, max_steps, event
+            )
+            return (ys, ts_out, failed, stats["steps"], stats["accepted_steps"],
+                    stats["rejected_steps"], t_final, sys_.H(ys), sys_.S(ys))
+
+        return program
+
+    key = {"system": _cache.identity(static), "method": info.name, "rtol": rtol, "atol": atol,
+           "adaptive": adaptive, "dt0": dt, "max_steps": max_steps,
+           "event": None if event is None else _cache.identity(event)}
+    return _cache.compiled("diffrax-solve", build, args, key)(*args)
 
 
 @eqx.filter_jit
@@ -187,15 +242,17 @@ def integrate(
     z0 = system.check_state(z0, "z0")
     if z0.ndim > 2:
         raise ValueError(f"z0: expected shape ({system.dim},) or (B, {system.dim}); got {z0.shape}")
-    t0 = float(t0)
-    t_end = float(t_end)
-    if not (math.isfinite(t0) and math.isfinite(t_end)) or t_end <= t0:
+    t0 = finite_float("t0", t0)
+    t_end = finite_float("t_end", t_end)
+    if t_end <= t0:
         raise ValueError(f"t_end: expected a finite time greater than t0={t0}; got {t_end}")
     if n_save is not None and (int(n_save) != n_save or n_save < 1):
         raise ValueError(f"n_save: expected a positive integer; got {n_save!r}")
     if dt is not None:
         dt = _positive_finite("dt", dt)
-    _check_initial_values(system, z0)
+    f0 = _check_initial_values(system, z0)
+    if info.family != "discrete-gradient" and not info.implicit and adaptive is not False:
+        _check_explicit_rate(system, z0, f0, t0, t_end, int(max_steps))
 
     if info.family == "discrete-gradient":
         if event is not None:
@@ -214,16 +271,48 @@ def integrate(
     return traj
 
 
-def _check_initial_values(system: MetriplecticSystem, z0: np.ndarray) -> None:
-    """H, S and the field must be finite at the start (an overflowing state is bad input)."""
-    H, S = _energy_entropy(system, jnp.asarray(z0))
-    f = system.vector_field(jnp.asarray(z0))
+def _initial_values(system: MetriplecticSystem, z0: jax.Array) -> tuple:
+    return system.H(z0), system.S(z0), system.vector_field(z0)
+
+
+def _check_initial_values(system: MetriplecticSystem, z0: np.ndarray) -> np.ndarray:
+    """H, S and the field must be finite at the start; if not, name the inputs behind it.
+
+    Returns the field at ``z0`` (for :func:`_check_explicit_rate`).
+    """
+    from ._cache import call_on_system
+    from .validation import raise_non_finite
+
+    # one compiled (and cached) program: evaluated op by op, the field costs dozens of compiles
+    H, S, f = call_on_system("initial-values", _initial_values, system, np.asarray(z0))
+    inputs = {"z0": z0, **{k: np.asarray(v) for k, v in system.params.items()}}
     for label, value in (("H(z0)", H), ("S(z0)", S), ("the vector field at z0", f)):
         if not np.all(np.isfinite(np.asarray(value))):
-            raise ValueError(
-                f"z0: {label} is not finite for z0 = {np.asarray(z0).tolist()}; choose a state "
-                "where the energy, the entropy and the field are finite"
-            )
+            raise_non_finite(label, inputs, blame="z0",
+                             advice="choose inputs where the energy, the entropy and the field "
+                             "are finite")
+    return np.asarray(f)
+
+
+def _check_explicit_rate(system: MetriplecticSystem, z0: np.ndarray, f: np.ndarray, t0: float,
+                         t_end: float, max_steps: int) -> None:
+    r"""Refuse a run an explicit method cannot finish: :math:`|f(z_0)|/|z_0|\,(t_1 - t_0)`
+    steps (at least) beyond ``max_steps``, and name the inputs of extreme magnitude."""
+    from .validation import extreme_inputs
+
+    scale = max(float(np.max(np.abs(z0))), np.finfo(float).tiny)
+    rate = float(np.max(np.abs(f))) / scale
+    needed = rate * (t_end - t0)
+    if not math.isfinite(needed) or needed > 10.0 * max_steps:
+        inputs = {"z0": z0, **{k: np.asarray(v) for k, v in system.params.items()}}
+        extreme = extreme_inputs(inputs)
+        who = (f"{', '.join(extreme)} (extreme magnitude)" if extreme else "the inputs")
+        raise ValueError(
+            f"{extreme[0] if extreme else 't_end'}: the field at z0 moves the state at a rate "
+            f"|f|/|z| = {rate:.3g} per unit time, so t_end - t0 = {t_end - t0:g} needs about "
+            f"{needed:.3g} explicit steps, more than max_steps = {max_steps}; check {who}, "
+            "or use an implicit method (kvaerno5, discrete-gradient)"
+        )
 
 
 def _integrate_diffrax(
@@ -240,32 +329,17 @@ def _integrate_diffrax(
     event: Callable | None,
     adaptive: bool = True,
 ) -> Trajectory:
-    import diffrax
-
     rtol = DEFAULT_RTOL if rtol is None else _positive_finite("rtol", rtol)
     atol = DEFAULT_ATOL if atol is None else _positive_finite("atol", atol)
     if int(max_steps) != max_steps or max_steps < 1:
         raise ValueError(f"max_steps: expected a positive integer; got {max_steps!r}")
-    assert info.solver is not None
-    solver = info.solver()
-    if adaptive:
-        controller = diffrax.PIDController(rtol=rtol, atol=atol)
-    else:
-        controller = diffrax.ConstantStepSize()
-        if info.implicit:
-            # diffrax's default chord iteration (stale Jacobian) diverges when a failed step
-            # cannot be rejected; a full Newton iteration converges at the same steps
-            import optimistix as optx
-
-            solver = eqx.tree_at(lambda s: s.root_finder, solver, optx.Newton(rtol, atol))
     ts = _save_times(t0, t_end, n_save)
-    ys, ts_out, failed, stats, t_final = _diffrax_solve(
-        system, jnp.asarray(z0), jnp.asarray(ts), solver, controller, dt, int(max_steps), event
+    ys, ts_out, failed, steps, accepted, rejected, t_final, H_all, S_all = (
+        np.asarray(a) for a in _cached_diffrax_solve(
+            system, z0, ts, info, rtol, atol, bool(adaptive), dt, int(max_steps), event
+        )
     )
-    ys = np.asarray(ys)
-    failed = np.asarray(failed)
-    t_final = np.asarray(t_final)
-    stats = {k: np.asarray(v) for k, v in stats.items()}
+    stats = {"steps": steps, "accepted_steps": accepted, "rejected_steps": rejected}
     if np.any(failed):
         idx = int(np.argmax(np.atleast_1d(failed)))
         t_stop = float(np.atleast_1d(t_final)[idx])
@@ -294,8 +368,12 @@ def _integrate_diffrax(
         zs = np.where(on_grid[..., None], ys[:, :-1, :], np.nan)
         last = np.argmax(np.where(np.isfinite(ts_out), ts_out, -np.inf), axis=1)
         z_end = ys[np.arange(ys.shape[0]), last]
-    H, S = _energy_entropy(system, jnp.asarray(np.nan_to_num(zs)))
-    H, S = np.where(np.isnan(zs[..., 0]), np.nan, H), np.where(np.isnan(zs[..., 0]), np.nan, S)
+    if event is None:  # evaluated inside the compiled solve
+        H, S = H_all[..., :-1], S_all[..., :-1]
+    else:
+        H, S = _energy_entropy(system, jnp.asarray(np.nan_to_num(zs)))
+        H = np.where(np.isnan(zs[..., 0]), np.nan, H)
+        S = np.where(np.isnan(zs[..., 0]), np.nan, S)
     out_stats: dict[str, Any] = {
         "steps": stats["steps"].tolist(),
         "accepted_steps": stats["accepted_steps"].tolist(),
@@ -328,6 +406,7 @@ def _trajectory(
         energy=np.asarray(H),
         entropy=np.asarray(S),
         names=system.names,
+        layout=system.layout,
         method=info.name,
         system=system.name,
         params={k: np.asarray(v).tolist() for k, v in system.params.items()},
