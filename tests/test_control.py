@@ -327,6 +327,11 @@ def test_cli_damper_is_matched_to_the_servo_peak(capsys):
     ["control", "rigid-body", "--inertia-estimate", "1", "0", "1"],
     ["control", "rigid-body", "--torque-limit", "0"],
     ["control", "rigid-body", "--out", "x.txt"],
+    ["control", "rigid-body", "--out", ""],
+    ["control", "rigid-body", "--gain", "1e308", "--t-end", "1"],
+    ["control", "rigid-body", "--inertia", "1e-320", "5", "1", "--t-end", "1"],
+    ["control", "rigid-body", "--L0", "1e200", "0", "1", "--t-end", "1"],
+    ["control", "rigid-body", "--plot", "/dev/null/x", "--t-end", "1"],
     ["control", "rigid-body", "--damping", "1"],
     ["control", "rigid-body", "--L0", "0", "0", "0"],
 ])

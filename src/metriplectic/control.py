@@ -294,7 +294,20 @@ def simulate_control(
         raise ValueError(f"n_save: expected a positive integer; got {n_save!r}")
     n_save = int(n_save)
     law = _law(controller, I_hat, gain, torque_limit)
-    inv_I = 1.0 / inertia
+    with np.errstate(all="ignore"):  # overflow is reported below, naming its cause
+        inv_I = 1.0 / inertia
+        # the run may reach |L| = DIVERGED |L0| before it is called diverged: the field must be
+        # representable up to there
+        big = DIVERGED * L0
+        bad = [(name, v) for name, v in (
+            ("inertia", inv_I), ("inertia", _cross(big, big * inv_I)),
+            ("inertia_estimate", big / I_hat),
+            # the torque: L0's fault if it overflows even at unit gain, else the gain's
+            ("L0", _law(controller, I_hat, 1.0, None)(big)), ("gain", law(big)),
+        ) if not np.all(np.isfinite(v))]
+    if bad:
+        raise ValueError(f"{bad[0][0]}: the angular velocity or torque overflows for |L| up to "
+                         f"{DIVERGED:g} |L0|; choose values whose products stay finite")
     ts = np.linspace(0.0, t_end, n_save + 1)
     Ls = np.empty((n_save + 1, 3))
     taus = np.empty((n_save + 1, 3))
@@ -307,7 +320,8 @@ def simulate_control(
 
         sol = solve_ivp(rhs, (0.0, t_end), L0, method="DOP853", rtol=rtol, atol=atol, t_eval=ts)
         if not sol.success:
-            raise RuntimeError(f"control: integration failed at t={sol.t[-1]:.6g}: {sol.message}")
+            t_fail = sol.t[-1] if len(sol.t) else 0.0
+            raise RuntimeError(f"control: integration failed at t={t_fail:.6g}: {sol.message}")
         Ls[:] = sol.y.T
         taus[:] = law(Ls)
         stats["rhs_evaluations"] = int(sol.nfev)
@@ -338,7 +352,8 @@ def simulate_control(
             sol = solve_ivp(rhs, (t0, t1), L, method="DOP853", rtol=rtol, atol=atol,
                             t_eval=t_eval)
             if not sol.success:
-                raise RuntimeError(f"control: integration failed at t={sol.t[-1]:.6g}: "
+                t_fail = sol.t[-1] if len(sol.t) else t0
+                raise RuntimeError(f"control: integration failed at t={t_fail:.6g}: "
                                    f"{sol.message}")
             stats["rhs_evaluations"] += int(sol.nfev)
             if j_end > j:

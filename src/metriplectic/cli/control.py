@@ -13,7 +13,15 @@ import math
 import sys
 from typing import Any
 
-from ._common import UsageError, emit_json, finite_float, positive_float, positive_int
+from ._common import (
+    UsageError,
+    check_out_dir,
+    check_out_file,
+    emit_json,
+    finite_float,
+    positive_float,
+    positive_int,
+)
 
 __all__ = ["add_parser", "run"]
 
@@ -82,8 +90,8 @@ def _inputs(args: argparse.Namespace) -> dict[str, Any]:
         raise UsageError("--seed: only with --noise SIGMA > 0")
     if args.damping is not None and args.controller != "damper":
         raise UsageError("--damping: only with --controller damper")
-    if args.out is not None and not args.out.lower().endswith(".nc"):
-        raise UsageError(f"--out: expected a file name ending in .nc; got {args.out!r}")
+    check_out_file(args.out)  # before any work: empty, a directory, not .nc, unwritable
+    check_out_dir(args.plot, "--plot")
     gain = 0.1 if args.gain is None else float(args.gain)
     if args.controller == "damper" and args.damping is None and gain <= 0:
         raise UsageError("--gain: matching the damper to the servo's peak torque needs a servo "
