@@ -13,8 +13,8 @@ reference (rtol 1e-13) on ``--check`` starts.
 
 The floating-point rate is (flops of one compiled field evaluation on the (3, B) array, from
 XLA's cost analysis, plus the Runge-Kutta combination flops) x (attempted steps of all
-iterations, lanes in lockstep) / run time, against the cores' peak (--peak-gflops, default:
-2 cores x 3.0 GHz x 16 double flops/cycle for AVX2 with two FMA units).
+starts) / run time, against the cores' peak (--peak-gflops, default: 2 cores x 2.6 GHz x
+32 double flops/cycle, AVX-512 with two FMA units, this machine's Xeon).
 """
 
 from __future__ import annotations
@@ -104,7 +104,7 @@ def main() -> None:
     ap.add_argument("--t-end", type=float, default=50.0)
     ap.add_argument("--rtol", type=float, default=1e-10)
     ap.add_argument("--check", type=int, default=5)
-    ap.add_argument("--peak-gflops", type=float, default=2 * 3.0 * 16)
+    ap.add_argument("--peak-gflops", type=float, default=2 * 2.6 * 32)
     args = ap.parse_args()
     atol = args.rtol * 1e-2
     rng = np.random.default_rng(0)
@@ -126,7 +126,6 @@ def main() -> None:
     exact, _ = run_scipy(starts[:k], args.t_end, 1e-13, 1e-15)
     err_lib = np.abs(warm["z_final"][:k] - exact).max()
     err_sci = np.abs(sci_final[:k] - exact).max()
-    same_evals = np.mean(np.asarray(warm["evaluations"][:args.n_scipy]) > 0)
     print(f"accuracy vs rtol-1e-13 reference on {k} starts: metriplectic {err_lib:.1e}, "
           f"SciPy {err_sci:.1e}")
     for label, info in (("cold (trace + compile)", cold), ("warm (cache load)", warm)):
@@ -137,17 +136,13 @@ def main() -> None:
     per_run = warm["run_s"] / args.n
     print(f"metriplectic compiled run alone: {warm['run_s']:.3f} s = {per_run * 1e6:.1f} us per "
           f"trajectory -> ratio {t_sci / per_run:.0f}x")
-    del same_evals
     fl_step, fl_eval = flops_per_step(min(args.n, 4096))
     evals = np.asarray(warm["evaluations"])
-    steps_lockstep = (evals.max() - 2) / 12  # every lane runs as many iterations as the longest
-    useful = (evals.sum() - 2 * args.n) / 12 * fl_step
-    spent = steps_lockstep * args.n * fl_step
-    print(f"flops: field {fl_eval:.0f} per evaluation, {fl_step:.0f} per step and lane; useful "
-          f"{useful / warm['run_s'] / 1e9:.2f} GFLOP/s, with lockstep idling "
-          f"{spent / warm['run_s'] / 1e9:.2f} GFLOP/s, of a peak {args.peak_gflops:.0f} GFLOP/s"
-          f" = {useful / warm['run_s'] / 1e9 / args.peak_gflops:.1%} "
-          f"({spent / warm['run_s'] / 1e9 / args.peak_gflops:.1%} with idling)")
+    useful = (evals.sum() - 2 * args.n) / 12 * fl_step  # attempted steps of every start
+    rate = useful / warm["run_s"] / 1e9
+    print(f"flops: field {fl_eval:.0f} per evaluation (XLA cost analysis), {fl_step:.0f} per "
+          f"step and start; {rate:.2f} GFLOP/s of a peak {args.peak_gflops:.0f} GFLOP/s = "
+          f"{rate / args.peak_gflops:.1%} of the floating-point limit")
     print("ratio = SciPy time per trajectory / metriplectic time per trajectory (same run)")
 
 

@@ -69,3 +69,14 @@ def test_public_function_is_not_shadowed_by_its_module():
     assert set(metriplectic.__all__) <= set(dir(metriplectic))
     for name in metriplectic.__all__:
         assert getattr(metriplectic, name) is not None
+
+
+def test_version_is_looked_up_when_asked(capsys):
+    import metriplectic
+
+    with pytest.raises(SystemExit) as exc:
+        from metriplectic.cli import main
+
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"metriplectic {metriplectic.__version__}"

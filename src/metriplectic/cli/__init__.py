@@ -20,15 +20,24 @@ COMMANDS = ("simulate", "check", "equilibria", "cycle", "examples", "reproduce",
             "control")
 
 
-def build_parser() -> ArgumentParser:
-    from .. import __version__
+class _Version(argparse.Action):
+    """``--version``: looks the version up only when asked (package metadata is slow to load)."""
 
+    def __call__(self, parser: argparse.ArgumentParser, *args: object, **kwargs: object) -> None:
+        from .. import __version__
+
+        sys.stdout.write(f"metriplectic {__version__}\n")  # on stdout, as argparse's own
+        parser.exit()
+
+
+def build_parser() -> ArgumentParser:
     parser = ArgumentParser(
         prog="metriplectic",
         description="Metriplectic (GENERIC) dynamics: simulate, check and analyse complete "
         "metriplectic systems, and reproduce Materassi & Morrison's servo-motor paper.",
     )
-    parser.add_argument("--version", action="version", version=f"metriplectic {__version__}")
+    parser.add_argument("--version", action=_Version, nargs=0,
+                        help="show the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=ArgumentParser)
     for name in COMMANDS:
         try:
