@@ -38,10 +38,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-__all__ = ["ENV_DIR", "ENV_DISABLE", "cache_dir", "compiled", "enabled", "identity",
-           "set_enabled"]
+__all__ = ["ENV_DIR", "ENV_DISABLE", "cache_dir", "call_on_system", "compiled", "enabled",
+           "identity", "set_enabled", "use_jax_cache"]
 
 ENV_DISABLE = "METRIPLECTIC_NO_CACHE"
 ENV_DIR = "METRIPLECTIC_CACHE_DIR"
@@ -73,6 +71,22 @@ def cache_dir() -> Path:
 
         base = platformdirs.user_cache_dir("metriplectic")
     return Path(base) / "programs"
+
+
+def use_jax_cache() -> None:
+    """Let a command's other compilations (eager operations, small jitted helpers) persist too.
+
+    Points JAX's own persistent compilation cache at ``cache_dir()/../xla`` with no size or
+    compile-time threshold, through JAX's environment variables, so only when JAX is not yet
+    imported (a command-line process; a library user's process configuration is left alone)
+    and only when the cache is enabled. The compiled programs of this module stay the main
+    mechanism: JAX's cache still traces before it looks up.
+    """
+    if not enabled() or "jax" in sys.modules:
+        return
+    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(cache_dir().parent / "xla"))
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
 
 
 # ----------------------------------------------------------------------------- identity
@@ -107,6 +121,8 @@ def _code(code: types.CodeType, h: Any) -> None:
 
 def _feed(obj: Any, h: Any, depth: int) -> None:
     """Feed a stable description of ``obj`` (functions by their code, arrays by value) to ``h``."""
+    import numpy as np
+
     if depth > 12:
         h.update(b"<deep>")
         return
@@ -167,6 +183,8 @@ def _feed(obj: Any, h: Any, depth: int) -> None:
 
 
 def _is_array(obj: Any) -> bool:
+    import numpy as np
+
     if isinstance(obj, (np.ndarray, np.generic)):
         return True
     try:
@@ -203,6 +221,8 @@ def _environment() -> dict[str, str]:
 
 
 def _signature(args: tuple[Any, ...]) -> list[str]:
+    import numpy as np
+
     return [f"{np.shape(a)}:{np.dtype(getattr(a, 'dtype', None) or np.result_type(a))}"
             for a in args]
 

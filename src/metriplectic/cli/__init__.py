@@ -64,10 +64,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     prog = f"metriplectic {args.command}"
     try:
-        if args.no_cache:
-            from .. import _cache
+        from .. import _cache
 
+        if args.no_cache:
             _cache.set_enabled(False)
+        else:
+            _cache.use_jax_cache()
         return _run(args, prog)
     finally:
         if args.no_cache:
