@@ -7,8 +7,8 @@ runs with DOP853 at rtol = atol = 1e-13 and the twelve figures in PNG and SVG), 
 ``metriplectic reproduce --out DIR --no-cycle`` (the same work: six runs, twelve figures in
 PNG and SVG, plus summary.json, report.md and the saved runs) first with an empty
 compiled-program cache and then with the cache filled, and the full default command (with the
-canonical-variable cycle figures, which the plain script does not draw). The final states of
-both are compared.
+canonical-variable cycle figures, which the plain script does not draw), first and repeated.
+The final states of both are compared.
 """
 
 from __future__ import annotations
@@ -47,18 +47,22 @@ def main() -> None:
             base = wall([py, str(HERE / "baseline_reproduce.py"), f"{tmp}/b{r}"], env)
             cold = wall(cli + ["--out", f"{tmp}/c{r}", "--no-cycle"], env) if r == 0 else None
             warm = wall(cli + ["--out", f"{tmp}/w{r}", "--no-cycle"], env)
+            full_cold = wall(cli + ["--out", f"{tmp}/g{r}"], env) if r == 0 else None
             full = wall(cli + ["--out", f"{tmp}/f{r}"], env)
-            rows.append((base, cold, warm, full))
+            rows.append((base, cold, warm, full, full_cold))
         b = json.loads(Path(f"{tmp}/b0/summary.json").read_text())["runs"]
         m = json.loads(Path(f"{tmp}/w0/summary.json").read_text())["runs"]
     base = min(r[0] for r in rows)
     cold = rows[0][1]
     warm = min(r[2] for r in rows)
     full = min(r[3] for r in rows)
+    full_cold = rows[0][4]
     print(f"plain SciPy + matplotlib script:           {base:7.2f} s")
     print(f"metriplectic reproduce --no-cycle (cold):  {cold:7.2f} s  ratio {cold / base:.2f}")
     print(f"metriplectic reproduce --no-cycle (warm):  {warm:7.2f} s  ratio {warm / base:.2f}")
-    print(f"metriplectic reproduce (with the cycle):   {full:7.2f} s  ratio {full / base:.2f}")
+    print(f"metriplectic reproduce, cycle, first:      {full_cold:7.2f} s  ratio "
+          f"{full_cold / base:.2f}")
+    print(f"metriplectic reproduce, cycle, repeated:   {full:7.2f} s  ratio {full / base:.2f}")
     diff = max(np.abs(np.asarray(x["L_final"]) - np.asarray(y["L_final"])).max()
                for x, y in zip(b, m))
     print(f"largest difference of the final states, script vs metriplectic: {diff:.1e} (each "
