@@ -20,15 +20,24 @@ COMMANDS = ("simulate", "check", "equilibria", "cycle", "examples", "reproduce",
             "control", "landau", "vlasov")
 
 
-def build_parser() -> ArgumentParser:
-    from .. import __version__
+class _Version(argparse.Action):
+    """``--version``: looks the version up only when asked (package metadata is slow to load)."""
 
+    def __call__(self, parser: argparse.ArgumentParser, *args: object, **kwargs: object) -> None:
+        from .. import __version__
+
+        sys.stdout.write(f"metriplectic {__version__}\n")  # on stdout, as argparse's own
+        parser.exit()
+
+
+def build_parser() -> ArgumentParser:
     parser = ArgumentParser(
         prog="metriplectic",
         description="Metriplectic (GENERIC) dynamics: simulate, check and analyse complete "
         "metriplectic systems, and reproduce Materassi & Morrison's servo-motor paper.",
     )
-    parser.add_argument("--version", action="version", version=f"metriplectic {__version__}")
+    parser.add_argument("--version", action=_Version, nargs=0,
+                        help="show the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=ArgumentParser)
     for name in COMMANDS:
         try:
@@ -55,10 +64,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     prog = f"metriplectic {args.command}"
     try:
-        if args.no_cache:
-            from .. import _cache
+        from .. import _cache
 
+        if args.no_cache:
             _cache.set_enabled(False)
+        else:
+            _cache.use_jax_cache()
         return _run(args, prog)
     finally:
         if args.no_cache:
