@@ -127,7 +127,7 @@ def test_sharded_pair_sum_on_two_host_devices():
                          timeout=300)
     assert out.returncode == 0, out.stderr
     res = json.loads(out.stdout.strip().splitlines()[-1])
-    assert res["devices"] == 2
+    assert res["devices"] == 2 and res["used"] == 2
     assert res["err"] < 1e-14
 
 
