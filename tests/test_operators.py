@@ -216,3 +216,16 @@ def test_layout_errors_name_the_argument():
         m.MetriplecticSystem(J=None, G=None, H=H, S=H, names=("a",), zeta="x")
     with pytest.raises(ValueError, match=r"params\['k'\]: expected a number"):
         m.MetriplecticSystem(J=None, G=None, H=H, S=H, names=("a",), params={"k": "abc"})
+
+
+def test_shaped_state_accepts_flat_coordinates_and_checks_pass(rng):
+    def H(v, p):
+        return 0.5 * jnp.sum(v**2)
+
+    s = m.MetriplecticSystem(J=None, G=m.metric_from_energy(H, 0.1), H=H,
+                             S=lambda v, p: -jnp.sum(v**4), shape=(4, 2))
+    v = rng.normal(size=(4, 2))
+    np.testing.assert_array_equal(s.check_state(v.ravel()), s.check_state(v))
+    for method in ("dense", "probe"):
+        report = m.check_structure(s, around=v, method=method)
+        assert report.passed, report.format_table()

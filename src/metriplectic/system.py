@@ -262,6 +262,14 @@ class MetriplecticSystem(eqx.Module):
                     f"{label}: expected {self.dim} components {list(self.names or ())}; "
                     f"got shape {tuple(arr.shape)}"
                 )
+        elif (not isinstance(z, Mapping) and np.ndim(z) >= 1 and np.shape(z)[-1] == self.dim
+              and (self.layout.kind == "fields"
+                   or tuple(np.shape(z))[-len(self.layout.shape):] != self.layout.shape)):
+            # already in flat coordinates (..., n)
+            try:
+                arr = np.asarray(z, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(f"{label}: expected numbers; got {z!r}") from None
         else:
             arr = self.layout.to_flat_numpy(z, label)
         if not np.all(np.isfinite(arr)):
