@@ -413,7 +413,7 @@ def _newton_step(
     ``linear.kind == "lu"``: the exact Jacobian (:func:`jax.jacfwd`, an (n, n) matrix) and a
     dense LU solve (:class:`lineax.LU`). ``"gmres"``: Jacobian-free Newton-Krylov, each
     correction from :class:`lineax.GMRES` on Jacobian-vector products of the residual
-    (:func:`jax.linearize`, memory O(n)), to the relative accuracy of :func:`_forcing`.
+    (:func:`jax.jvp`, memory O(n)), to the relative accuracy of :func:`_forcing`.
     """
     import lineax as lx
 
@@ -445,7 +445,7 @@ def _newton_step(
             sol = lx.linear_solve(lx.MatrixLinearOperator(jac), r, lx.LU(), throw=False)
             zero = jnp.asarray(0)
             return sol.value, size, eta_prev, jnp.max(jnp.abs(r)), zero
-        r, lin, size = jax.linearize(residual_only, z1, has_aux=True)
+        r, size = residual_only(z1)
         rnorm = jnp.max(jnp.abs(r))
         floor = jnp.maximum(
             _ETA_MIN,
@@ -457,7 +457,15 @@ def _newton_step(
         # unknown is scaled, y = w x with w = 1/eta^2, which leaves the residual test (the
         # forcing condition |R + R' delta| <= eta |R|) as the one that decides
         w = 1.0 / (eta * eta)
-        operator = lx.FunctionLinearOperator(lambda x: lin(w * x), jax.eval_shape(lambda: z1))
+
+        def jvp(x: jax.Array) -> jax.Array:
+            # a fresh forward-mode product each time, not jax.linearize: XLA fuses the
+            # elementwise tangent into a few passes over memory, while a linearisation stores
+            # dozens of O(n) residuals that every product must read back (at n = 1e5 that
+            # traffic, not the arithmetic, set the cost: 4x slower per product)
+            return jax.jvp(lambda z: residual_only(z)[0], (z1,), (w * x,))[1]
+
+        operator = lx.FunctionLinearOperator(jvp, jax.eval_shape(lambda: z1))
         solver = lx.GMRES(rtol=0.0, atol=eta, restart=linear.restart,
                           max_steps=linear.max_cycles)
 
