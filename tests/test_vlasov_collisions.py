@@ -125,3 +125,19 @@ def test_homogeneous_relaxation_conserves_and_relaxes():
     assert r["newton_C"].max() < 60
     assert abs(d1 / smoothed - 1) < 0.04
     assert d1 / (d0 * np.exp(-8 * C * t_end)) > 1.1  # the smoothing bias is real (16 % here)
+
+
+def test_one_cell_field_matches_the_homogeneous_landau_operator(cloud):
+    """With every particle in one cell of unit width, the localised field is the homogeneous
+    Maxwell-molecule field of metriplectic.landau (an independent moment implementation)."""
+    from metriplectic.landau.kernel import moment_apply, pair_apply
+
+    v, g, w, _, _ = cloud
+    u = g * w[:, None]  # their argument is grad S, ours grad S / w
+    one = jnp.zeros(v.shape[0], dtype=jnp.int32)
+    ours = col.collision_field(v, g, w, one, 1, 1.0, 0.3)
+    theirs = moment_apply(v, u, w, 0.3)
+    pairs = pair_apply(v, g, v, g, w, 0.3, 0.0, 64)
+    scale = float(jnp.max(jnp.abs(theirs)))
+    assert float(jnp.max(jnp.abs(ours - theirs))) < 1e-13 * scale
+    assert float(jnp.max(jnp.abs(ours - pairs))) < 1e-13 * scale

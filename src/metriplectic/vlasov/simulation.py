@@ -130,13 +130,10 @@ def landau_damping(k: float = 0.5, alpha: float = 0.01, particles: int = 20000, 
 def relaxation(particles: int = 4000, cells: int = 4, collisions: float = 0.1,
                tx: float = 1.5, ty: float = 0.5, dt: float = 0.1, t_end: float = 2.0,
                h: float = 0.6, substeps: int = 1) -> dict[str, Any]:
-    """Homogeneous relaxation of an anisotropic Maxwellian (collisions only, no field).
-
-    Returns the run with ``tx``, ``ty`` series (weighted variances about the mean velocity).
-    """
+    """Homogeneous relaxation of an anisotropic Maxwellian (collisions only, no field, the
+    positions frozen): the run of :func:`run`, whose ``"final"`` holds the relaxed particles."""
     x, v, w = load_anisotropic(particles, 1.0, tx, ty)
     steps = max(1, int(round(t_end / dt)))
-    # keep each cell's share of particles: positions are spread over the cells, never moved
     out = run(x, v, w, length=2 * np.pi, cells=cells, collisions=collisions, dt=dt, steps=steps,
               h=h, substeps=substeps, field=False)
     return out
@@ -159,7 +156,6 @@ def structure_diagnostics(x, v, w, length: float, cells: int, collisions: float,
     mesh = col.VelocityMesh.covering(float(np.max(np.abs(np.asarray(v)))), h)
     cell = col.cell_index(x, grid.dx, cells)
     gS = jax.grad(lambda u: col.entropy(u, w, cell, cells, grid.dx, mesh))(v)
-    E = pic.gauss_field(x, w, grid)
     # grad_x H by differentiating the field energy of the Gauss field of the positions
     gHx = jax.grad(lambda y: pic.field_energy(pic.gauss_field(y, w, grid), grid))(x)
     JgradS = jnp.sqrt(jnp.sum((gS[:, 0] / w) ** 2))
@@ -167,7 +163,6 @@ def structure_diagnostics(x, v, w, length: float, cells: int, collisions: float,
     Cn = collisions if collisions > 0 else 1.0
     GgradH = col.collision_field(v, v, w, cell, cells, grid.dx, Cn)
     GgradS = col.collision_field(v, gS / w[:, None], w, cell, cells, grid.dx, Cn)
-    del E
     return {"J_grad_S": float(JgradS), "J_grad_H": float(JgradH),
             "G_grad_H": float(jnp.sqrt(jnp.sum(GgradH**2))),
             "G_grad_S": float(jnp.sqrt(jnp.sum(GgradS**2))),
