@@ -1,8 +1,8 @@
 """Vlasov-Poisson PIC benchmark: Landau damping rates against linear theory, conservation, speed.
 
     python benchmarks/bench_vlasov.py [--particles 100000] [--cells 32] [--t-end 30]
-                                      [--collisions 0 0.05 0.1] [--collision-particles 20000]
-                                      [--collision-t-end 15]
+                                      [--collisions 0 0.05 0.1] [--collision-particles 40000]
+                                      [--collision-t-end 12]
 
 For each C the run prints the fitted (gamma, omega), the reference (the wofz root of the
 dispersion relation for C = 0; for C > 0 the Hermite eigenvalue of the linearised
@@ -30,8 +30,8 @@ def main() -> None:
     ap.add_argument("--t-end", type=float, default=30.0)
     ap.add_argument("--dt", type=float, default=0.1)
     ap.add_argument("--collisions", type=float, nargs="*", default=[0.0, 0.05, 0.1])
-    ap.add_argument("--collision-particles", type=int, default=20000)
-    ap.add_argument("--collision-t-end", type=float, default=15.0)
+    ap.add_argument("--collision-particles", type=int, default=40000)
+    ap.add_argument("--collision-t-end", type=float, default=12.0)
     ap.add_argument("--mesh-h", type=float, default=0.6)
     args = ap.parse_args()
 
