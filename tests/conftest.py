@@ -7,6 +7,10 @@ import numpy as np
 import pytest
 
 jax.config.update("jax_enable_x64", True)
+# The test process never reads or writes JAX's persistent compilation cache (the command line
+# turns it on for its own processes): a suite compiles hundreds of programs, and a test must not
+# depend on what an earlier run left on disk.
+jax.config.update("jax_enable_compilation_cache", False)
 
 EPS = np.finfo(float).eps
 
@@ -38,6 +42,21 @@ def loglog_slope(h, err, floor=1e-13):
     keep = err > floor
     assert keep.sum() >= 3, f"too few points above the round-off floor: {err}"
     return float(np.polyfit(np.log(h[keep]), np.log(err[keep]), 1)[0])
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_programs():
+    """Drop JAX's compiled programs after each test module.
+
+    Every compiled XLA program keeps its own memory mappings alive; a whole suite compiles
+    thousands of them in one process, and without this the last modules' compilations crash
+    once the process nears the kernel's limit on mappings (vm.max_map_count, 65530 here).
+    """
+    yield
+    import gc
+
+    jax.clear_caches()
+    gc.collect()
 
 
 @pytest.fixture

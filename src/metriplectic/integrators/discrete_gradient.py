@@ -124,7 +124,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
-import operator
 from typing import Any, NamedTuple
 
 import equinox as eqx
@@ -134,6 +133,7 @@ import numpy as np
 
 from .._jax import enable_x64
 from ..system import MetriplecticSystem
+from ..validation import positive_int
 
 enable_x64()
 
@@ -683,19 +683,7 @@ def _chunk_size(n_values: int) -> int:
 
 
 # ----------------------------------------------------------------------------- validation
-def _positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool):
-        raise ValueError(f"{name}: expected an integer >= 1; got {value!r}")
-    try:
-        out = operator.index(value)
-    except TypeError:
-        if isinstance(value, float) and value.is_integer():
-            out = int(value)
-        else:
-            raise ValueError(f"{name}: expected an integer >= 1; got {value!r}") from None
-    if out < 1:
-        raise ValueError(f"{name}: expected an integer >= 1; got {value!r}")
-    return out
+_positive_int = positive_int  # one validation module (metriplectic.validation)
 
 
 def _finite_real(name: str, value: Any, *, positive: bool, what: str) -> float:
