@@ -44,6 +44,24 @@ def loglog_slope(h, err, floor=1e-13):
     return float(np.polyfit(np.log(h[keep]), np.log(err[keep]), 1)[0])
 
 
+def largest_intermediate(fn, *args) -> int:
+    """Largest number of elements of any array in the traced program of ``fn`` (no (n, n)?)."""
+    import jax.extend
+
+    jaxpr = jax.make_jaxpr(fn)(*args)
+    sizes = [0]
+
+    def walk(jp):
+        for eqn in jp.eqns:
+            for var in eqn.outvars:
+                sizes.append(int(np.prod(getattr(var.aval, "shape", ()) or (1,))))
+            for sub in jax.extend.core.jaxprs_in_params(eqn.params):
+                walk(sub)
+
+    walk(jaxpr.jaxpr)
+    return max(sizes)
+
+
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_programs():
     """Drop JAX's compiled programs after each test module.

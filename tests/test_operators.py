@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import jax
-import jax.extend
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import EPS
+from conftest import EPS, largest_intermediate
 
 import metriplectic as m
 
@@ -91,20 +89,6 @@ def test_no_poisson_part(rng):
     assert s.time_derivative(L, s.entropy_fn) > 0
 
 
-def _largest_intermediate(fn, *args) -> int:
-    """Largest number of elements of any array in the traced program of ``fn``."""
-    jaxpr = jax.make_jaxpr(fn)(*args)
-    sizes = [0]
-
-    def walk(jp):
-        for eqn in jp.eqns:
-            for var in eqn.outvars:
-                sizes.append(int(np.prod(getattr(var.aval, "shape", ()) or (1,))))
-            for sub in jax.extend.core.jaxprs_in_params(eqn.params):
-                walk(sub)
-
-    walk(jaxpr.jaxpr)
-    return max(sizes)
 
 
 def _so3_blocks(K):
@@ -124,7 +108,7 @@ def test_large_direct_sum_forms_no_square_array(rng):
     system = _so3_blocks(K)
     n = 3 * K
     z = jnp.asarray(rng.normal(size=n))
-    assert _largest_intermediate(system.vector_field, z) <= 10 * n  # never n**2
+    assert largest_intermediate(system.vector_field, z) <= 10 * n  # never n**2
     # block by block it is the 3-component servo-motor
     small = _servo(m.lie_poisson(m.so3_structure_constants()), m.metric_from_energy(_rb_H, 0.1))
     f = np.asarray(system.vector_field(z)).reshape(K, 3)
@@ -136,7 +120,7 @@ def test_negative_control_for_the_size_probe(rng):
     # a dense request on the same system does form the (n, n) matrix: the probe sees it
     system = _so3_blocks(40)
     z = jnp.asarray(rng.normal(size=120))
-    assert _largest_intermediate(lambda x: system.J(x) @ x, z) >= 120**2
+    assert largest_intermediate(lambda x: system.J(x) @ x, z) >= 120**2
 
 
 def test_shaped_particle_state_and_netcdf_axes(tmp_path, rng):

@@ -16,6 +16,7 @@ import jax.extend
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import largest_intermediate
 from test_checks import CONTROLS, _around, conformal_poisson, rigid_body, se3_system
 
 import metriplectic as m
@@ -223,19 +224,6 @@ def test_dense_request_on_a_matrix_free_system_is_an_error():
         check_structure(free, method="probe", n_probes=1)
 
 
-def _largest_intermediate(fn, *args) -> int:
-    jaxpr = jax.make_jaxpr(fn)(*args)
-    sizes = [0]
-
-    def walk(jp):
-        for eqn in jp.eqns:
-            for var in eqn.outvars:
-                sizes.append(int(np.prod(getattr(var.aval, "shape", ()) or (1,))))
-            for sub in jax.extend.core.jaxprs_in_params(eqn.params):
-                walk(sub)
-
-    walk(jaxpr.jaxpr)
-    return max(sizes)
 
 
 def test_probe_check_memory_is_linear_in_n():
@@ -243,13 +231,13 @@ def test_probe_check_memory_is_linear_in_n():
     n = system.dim
     states = jnp.asarray(chain_states(system, n_samples=4))
     key = jax.random.PRNGKey(0)
-    largest = _largest_intermediate(lambda s: probe_values(system, s, key, 8), states)
+    largest = largest_intermediate(lambda s: probe_values(system, s, key, 8), states)
     assert largest <= 4 * 8 * n  # a few probe batches (P, 3, n); never n**2 = 3.6e7
     # negative control for the probe: the dense check of a small chain does form n^3
     small = chain(10, "so3")
     from metriplectic.checks import _all_sample_values
 
-    assert _largest_intermediate(lambda s: _all_sample_values(small, s),
+    assert largest_intermediate(lambda s: _all_sample_values(small, s),
                                  jnp.ones((1, small.dim))) >= small.dim**3
 
 
