@@ -138,6 +138,10 @@ def solve_ensemble(
     tab = dop853_tableau() if tableau is None else tableau
     A, Bw, E3, E5 = tab["A"], tab["B"], tab["E3"], tab["E5"]
     n_stages = len(Bw)
+    # Rows padded to the n_stages + 1 stored stages (the last is the FSAL evaluation at z_new).
+    a_rows = jnp.asarray(np.pad(np.asarray(A, float)[:n_stages, :n_stages], ((0, 0), (0, 1))))
+    b_row = jnp.asarray(np.pad(np.asarray(Bw, float), (0, 1)))
+    e5_row, e3_row = jnp.asarray(np.asarray(E5, float)), jnp.asarray(np.asarray(E3, float))
     n, n_starts = z0.shape
     S = n_starts if slots is None else max(1, min(int(slots), n_starts))
     K = t_grid.shape[1]
@@ -177,16 +181,20 @@ def solve_ensemble(
         h_abs = jnp.maximum(h_abs, min_step)
         hit = t + h_abs >= target
         h = jnp.where(hit, target - t, h_abs)
-        ks = [f]
-        for s in range(1, n_stages):
-            dz = sum(A[s, j] * ks[j] for j in range(s) if A[s, j] != 0.0)
-            ks.append(field(z + h * dz))
-        z_new = z + h * sum(Bw[j] * ks[j] for j in range(n_stages) if Bw[j] != 0.0)
+        # The stages as a loop, not unrolled: one field evaluation in the program instead of 13
+        # (XLA compiles the program in about half the time).
+        ks = jnp.zeros((n_stages + 1, n, S), dtype).at[0].set(f)
+
+        def stage(s: jax.Array, ks: jax.Array) -> jax.Array:
+            return ks.at[s].set(field(z + h * jnp.tensordot(a_rows[s], ks, axes=1)))
+
+        ks = jax.lax.fori_loop(1, n_stages, stage, ks)
+        z_new = z + h * jnp.tensordot(b_row, ks, axes=1)
         f_new = field(z_new)
-        ks.append(f_new)
+        ks = ks.at[n_stages].set(f_new)
         scale = atol + jnp.maximum(jnp.abs(z), jnp.abs(z_new)) * rtol
-        e5 = sum(E5[j] * ks[j] for j in range(n_stages + 1) if E5[j] != 0.0) / scale
-        e3 = sum(E3[j] * ks[j] for j in range(n_stages + 1) if E3[j] != 0.0) / scale
+        e5 = jnp.tensordot(e5_row, ks, axes=1) / scale
+        e3 = jnp.tensordot(e3_row, ks, axes=1) / scale
         e5_2, e3_2 = jnp.sum(e5 * e5, axis=0), jnp.sum(e3 * e3, axis=0)
         denom = e5_2 + 0.01 * e3_2
         err = jnp.where(denom > 0, h * e5_2 / jnp.sqrt(jnp.where(denom > 0, denom, 1.0) * n),
