@@ -120,3 +120,44 @@ def test_no_cache_flag_and_environment_write_nothing(cache, monkeypatch, capsys)
     monkeypatch.delenv(_cache.ENV_DISABLE)
     assert main(argv) == 0
     assert cache.exists() and any(cache.iterdir())
+
+
+def _entry_sizes(cache):
+    return {p.name: p.stat().st_size for p in cache.glob("*.xla")}
+
+
+def test_cache_is_bounded_least_recently_used_first(cache, monkeypatch):
+    import os
+
+    calls = []
+    args = [(np.full(k, 1.0), np.full(k, 2.0)) for k in (3, 4, 5)]
+    _cache.compiled("toy", _toy(calls), args[0], key=0)
+    _cache.compiled("toy", _toy(calls), args[1], key=0)
+    files = sorted(cache.glob("*.xla"), key=lambda p: p.stat().st_mtime)
+    assert len(files) == 2
+    for i, path in enumerate(files):  # distinct ages, the first entry the oldest
+        os.utime(path, (1e9 + i, 1e9 + i))
+    first, second = files
+    # loading the oldest entry in a new process makes it the most recently used ...
+    monkeypatch.setattr(_cache, "_memory", {})
+    _cache.compiled("toy", _toy(calls), args[0], key=0)
+    assert calls == [1, 1]
+    # ... so a bound that holds two entries drops the other one when a third is written
+    biggest = max(_entry_sizes(cache).values())
+    monkeypatch.setenv(_cache.ENV_MAX_MB, str(2.5 * biggest / 1e6))
+    _cache.compiled("toy", _toy(calls), args[2], key=0)
+    left = set(p.name for p in cache.glob("*.xla"))
+    assert first.name in left and second.name not in left and len(left) == 2
+    assert sum(_entry_sizes(cache).values()) <= 2.5 * biggest
+    # a bound of zero keeps only the entry just written
+    monkeypatch.setenv(_cache.ENV_MAX_MB, "0")
+    monkeypatch.setattr(_cache, "_memory", {})
+    _cache.compiled("toy", _toy(calls), args[1], key=1)
+    assert len(list(cache.glob("*.xla"))) == 1
+
+
+@pytest.mark.parametrize("bad", ["abc", "-1", "inf", "nan"])
+def test_bad_cache_bound_is_named(cache, monkeypatch, bad):
+    monkeypatch.setenv(_cache.ENV_MAX_MB, bad)
+    with pytest.raises(ValueError, match=_cache.ENV_MAX_MB):
+        _cache.compiled("toy", _toy([]), (np.ones(3), np.ones(3)), key=0)

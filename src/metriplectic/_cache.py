@@ -22,6 +22,12 @@ executable could crash the process, so nothing is handed to XLA before the check
 **Turning it off.** ``METRIPLECTIC_NO_CACHE=1`` in the environment, or :func:`set_enabled`
 ``(False)`` (the ``--no-cache`` flag), compiles in memory as before and touches no file.
 ``METRIPLECTIC_CACHE_DIR`` moves the cache elsewhere.
+
+**Size.** The directory is bounded: after each write the least recently used programs (by
+modification time, which a successful load refreshes) are deleted until the files take at most
+``METRIPLECTIC_CACHE_MAX_MB`` megabytes (default :data:`DEFAULT_MAX_MB`; ``0`` keeps only the
+newest entry). A program is 0.1-3 MB, and a changed library makes new keys, so entries of older
+versions age out instead of piling up. JAX's own cache next to it gets the same bound.
 """
 
 from __future__ import annotations
@@ -38,11 +44,15 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ENV_DIR", "ENV_DISABLE", "cache_dir", "call_on_system", "compiled", "enabled",
+__all__ = ["DEFAULT_MAX_MB", "ENV_DIR", "ENV_DISABLE", "ENV_MAX_MB", "cache_dir", "max_bytes",
+           "prune", "call_on_system", "compiled", "enabled",
            "identity", "set_enabled", "use_jax_cache"]
 
 ENV_DISABLE = "METRIPLECTIC_NO_CACHE"
 ENV_DIR = "METRIPLECTIC_CACHE_DIR"
+ENV_MAX_MB = "METRIPLECTIC_CACHE_MAX_MB"
+#: Default bound of the programs directory, in megabytes (10^6 bytes).
+DEFAULT_MAX_MB = 500.0
 #: Format of the files; part of every key, so a new format never reads an old file.
 FORMAT = b"metriplectic-program-v1\n"
 
@@ -73,6 +83,51 @@ def cache_dir() -> Path:
     return Path(base) / "programs"
 
 
+def max_bytes() -> int:
+    """The size bound of the programs directory (from ``METRIPLECTIC_CACHE_MAX_MB``).
+
+    A value that is not a finite number >= 0 raises a one-line error naming the variable.
+    """
+    raw = os.environ.get(ENV_MAX_MB, "").strip()
+    if not raw:
+        return int(DEFAULT_MAX_MB * 1e6)
+    try:
+        value = float(raw)
+    except ValueError:
+        value = float("nan")
+    if not (value >= 0 and value != float("inf")):
+        raise ValueError(f"{ENV_MAX_MB}: expected a size in megabytes >= 0; got {raw!r}")
+    return int(value * 1e6)
+
+
+def prune(directory: Path | None = None, limit: int | None = None,
+          keep: Path | None = None) -> list[Path]:
+    """Delete the least recently used ``*.xla`` files until the rest take at most ``limit`` bytes.
+
+    ``keep`` (the entry just written) is never deleted. Files that vanish meanwhile (another
+    process pruning) are skipped. Returns the deleted paths.
+    """
+    directory = cache_dir() if directory is None else Path(directory)
+    limit = max_bytes() if limit is None else int(limit)
+    entries = []
+    for path in directory.glob("*.xla"):
+        with contextlib.suppress(OSError):
+            st = path.stat()
+            entries.append((st.st_mtime, st.st_size, path))
+    total = sum(size for _, size, _ in entries)
+    removed = []
+    for _, size, path in sorted(entries, key=lambda e: e[0]):
+        if total <= limit:
+            break
+        if keep is not None and path == keep:
+            continue
+        with contextlib.suppress(OSError):
+            path.unlink()
+            removed.append(path)
+        total -= size
+    return removed
+
+
 def use_jax_cache() -> None:
     """Let a command's other compilations (eager operations, small jitted helpers) persist too.
 
@@ -87,6 +142,8 @@ def use_jax_cache() -> None:
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(cache_dir().parent / "xla"))
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
+    with contextlib.suppress(ValueError):  # a bad bound is reported where programs are stored
+        os.environ.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(max_bytes()))
 
 
 # ----------------------------------------------------------------------------- identity
@@ -267,7 +324,10 @@ def _read(path: Path, n_in: int) -> Callable | None:
 
         in_tree = jax.tree_util.tree_structure((tuple(range(n_in)), {}))
         out_tree = jax.tree_util.tree_structure(tuple(range(header["n_out"])))
-        return deserialize_and_load(payload, in_tree, out_tree)
+        program = deserialize_and_load(payload, in_tree, out_tree)
+        with contextlib.suppress(OSError):  # recently used: the last to be pruned
+            os.utime(path)
+        return program
     except Exception:  # damaged or foreign: rebuild, never fail
         with contextlib.suppress(OSError):
             path.unlink()
@@ -290,7 +350,8 @@ def _write(path: Path, program: Any, n_in: int, n_out: int) -> None:
         with atomic_path(path) as tmp:
             Path(tmp).write_bytes(FORMAT + header + b"\n" + payload)
     except OSError:  # a read-only or full cache directory only costs the next call a compile
-        pass
+        return
+    prune(path.parent, keep=path)
 
 
 def compiled(name: str, build: Callable[[], Callable[..., tuple]], args: tuple[Any, ...],
@@ -307,6 +368,8 @@ def compiled(name: str, build: Callable[[], Callable[..., tuple]], args: tuple[A
         {"name": name, "key": key, "args": _signature(args), "env": _environment()},
         sort_keys=True, default=repr).encode()).hexdigest()
     use_disk = enabled()
+    if use_disk:
+        max_bytes()  # a bad bound is an error before a compile, not after
     memo = (digest, use_disk)  # a program compiled with the cache off was never stored
     if memo in _memory:
         return _memory[memo]
