@@ -105,3 +105,84 @@ def test_sigkill_mid_run_then_resume(tmp_path, capsys):
     assert not list(tmp_path.glob(".*.part"))
     with xr.open_dataset(out, engine="h5netcdf") as ds:
         assert int(ds.attrs["complete"]) == 1
+
+
+# ---------------------------------------------------------------- metriplectic landau
+def _interrupt_after_checkpoints(monkeypatch, k):
+    """Make a run die right after its k-th checkpoint write (as a kill between two writes)."""
+    import metriplectic.checkpoint as ck
+
+    real, calls = ck.write_partial, {"n": 0}
+
+    def dying(*args, **kwargs):
+        real(*args, **kwargs)
+        calls["n"] += 1
+        if calls["n"] == k:
+            raise _Killed
+
+    monkeypatch.setattr(ck, "write_partial", dying)
+
+
+@pytest.mark.parametrize("method", ["discrete-gradient", "heun"])
+def test_landau_interrupted_run_resumes_bit_for_bit(tmp_path, monkeypatch, method):
+    from metriplectic.checkpoint import read_partial
+    from metriplectic.landau.driver import run_record, setup, simulate
+
+    p = setup("bkw2d", 6)
+    args = (p, method, 0.01, 0.6, 7)
+    whole = simulate(*args, checkpoint=tmp_path / "whole.nc")
+    part = tmp_path / "part.nc"
+    with monkeypatch.context() as mp_:
+        _interrupt_after_checkpoints(mp_, 3)
+        with pytest.raises(_Killed):
+            simulate(*args, checkpoint=part)
+    ds, complete = read_partial(part, run_record(*args))
+    assert not complete and ds["velocity"].shape[0] == 4  # t0 and three saved intervals
+    resumed = simulate(*args, checkpoint=part, resume=True)
+    np.testing.assert_array_equal(resumed.v, whole.v)  # bit for bit
+    assert resumed.stats["resumed_from_t"] == pytest.approx(0.3)
+    # the checkpointed run is the run itself: Heun's method written out, step by step
+    if method == "heun":
+        f, v, rows = p.compiled("field"), np.asarray(p.v0), [np.asarray(p.v0)]
+        for step in range(1, 61):
+            k1 = np.asarray(f(v))
+            v = v + 0.005 * (k1 + np.asarray(f(v + 0.01 * k1)))
+            if step % 10 == 0:
+                rows.append(v)
+        np.testing.assert_allclose(whole.v, np.stack(rows), rtol=0, atol=1e-13)
+    else:
+        assert whole.obs["energy_error_max"] < 1e-14
+    with pytest.raises(CheckpointError, match="differs in: dt"):
+        simulate(p, method, 0.02, 0.6, 7, checkpoint=part, resume=True)
+
+
+def test_landau_cli_resume_and_refusals(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "l.nc"
+    argv = ["landau", "bkw2d", "--n", "6", "--t-end", "0.6", "--n-save", "7", "--out", str(out)]
+    with monkeypatch.context() as mp_:
+        _interrupt_after_checkpoints(mp_, 2)
+        with pytest.raises(_Killed):
+            main(argv)
+    with xr.open_dataset(out, engine="h5netcdf") as ds:
+        assert int(ds.attrs["complete"]) == 0 and ds.sizes["time"] == 3
+    assert main([*argv, "--resume", "--json"]) == 0
+    resumed = capsys.readouterr().out
+    with xr.open_dataset(out, engine="h5netcdf") as ds:
+        assert int(ds.attrs["complete"]) == 1 and ds.sizes["time"] == 7
+        v_resumed = np.asarray(ds["velocity"])
+    fresh = tmp_path / "fresh.nc"
+    assert main([*argv[:-1], str(fresh), "--json"]) == 0
+    assert capsys.readouterr().out.split('"stats"')[0] == resumed.split('"stats"')[0]
+    with xr.open_dataset(fresh, engine="h5netcdf") as ds:
+        np.testing.assert_array_equal(np.asarray(ds["velocity"]), v_resumed)
+    for bad, needle in ((["landau", "bkw2d", "--resume"], "--resume: needs --out"),
+                        (["landau", "bkw2d", "--out", ""], "--out"),
+                        ([*argv[:6], "--n-save", "5", "--out", str(out), "--resume"],
+                         "differs in: n_save")):
+        try:
+            code = main(bad)
+        except SystemExit as exc:  # argparse's own errors exit directly
+            code = exc.code
+        assert code == 2
+        err = capsys.readouterr().err
+        assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

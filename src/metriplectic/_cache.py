@@ -27,7 +27,9 @@ executable could crash the process, so nothing is handed to XLA before the check
 modification time, which a successful load refreshes) are deleted until the files take at most
 ``METRIPLECTIC_CACHE_MAX_MB`` megabytes (default :data:`DEFAULT_MAX_MB`; ``0`` keeps only the
 newest entry). A program is 0.1-3 MB, and a changed library makes new keys, so entries of older
-versions age out instead of piling up. JAX's own cache next to it gets the same bound.
+versions age out instead of piling up. JAX's own cache next to it (``../xla``, see
+:func:`use_jax_cache`) is pruned the same way, by this module: JAX's own size bound needs the
+``filelock`` package.
 """
 
 from __future__ import annotations
@@ -101,8 +103,8 @@ def max_bytes() -> int:
 
 
 def prune(directory: Path | None = None, limit: int | None = None,
-          keep: Path | None = None) -> list[Path]:
-    """Delete the least recently used ``*.xla`` files until the rest take at most ``limit`` bytes.
+          keep: Path | None = None, pattern: str = "*.xla") -> list[Path]:
+    """Delete the least recently used files until the rest take at most ``limit`` bytes.
 
     ``keep`` (the entry just written) is never deleted. Files that vanish meanwhile (another
     process pruning) are skipped. Returns the deleted paths.
@@ -110,7 +112,9 @@ def prune(directory: Path | None = None, limit: int | None = None,
     directory = cache_dir() if directory is None else Path(directory)
     limit = max_bytes() if limit is None else int(limit)
     entries = []
-    for path in directory.glob("*.xla"):
+    for path in directory.glob(pattern):
+        if not path.is_file():
+            continue
         with contextlib.suppress(OSError):
             st = path.stat()
             entries.append((st.st_mtime, st.st_size, path))
@@ -142,8 +146,6 @@ def use_jax_cache() -> None:
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(cache_dir().parent / "xla"))
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
-    with contextlib.suppress(ValueError):  # a bad bound is reported where programs are stored
-        os.environ.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(max_bytes()))
 
 
 # ----------------------------------------------------------------------------- identity
@@ -352,6 +354,7 @@ def _write(path: Path, program: Any, n_in: int, n_out: int) -> None:
     except OSError:  # a read-only or full cache directory only costs the next call a compile
         return
     prune(path.parent, keep=path)
+    prune(path.parent.parent / "xla", pattern="*")  # JAX's cache of a command's small programs
 
 
 def compiled(name: str, build: Callable[[], Callable[..., tuple]], args: tuple[Any, ...],

@@ -28,7 +28,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["CheckpointError", "integrate_checkpointed", "read_checkpoint"]
+__all__ = ["CheckpointError", "integrate_checkpointed", "read_checkpoint", "read_partial",
+           "write_partial"]
 
 #: Saved intervals per segment when not given: a checkpoint about every 1/16 of the run.
 _SEGMENTS = 16
@@ -78,6 +79,54 @@ def read_checkpoint(path: str | Path) -> tuple[Any, dict[str, Any], bool]:
     if "run_json" not in attrs:
         raise CheckpointError(f"--resume: {str(path)!r} holds no checkpoint record (run_json)")
     return traj, json.loads(attrs["run_json"]), bool(int(attrs.get("complete", 0)))
+
+
+def _same_run(path: str | Path, old: dict[str, Any], new: dict[str, Any]) -> None:
+    """Refuse to continue a checkpoint written by another run (naming what differs)."""
+    if old != new:
+        differ = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        raise CheckpointError(
+            f"--resume: {str(path)!r} was written by a different run (differs in: "
+            f"{', '.join(differ)}); repeat that run's options or remove the file"
+        )
+
+
+def write_partial(path: str | Path, ds: Any, record: dict[str, Any], complete: bool) -> None:
+    """Write the :class:`xarray.Dataset` ``ds`` atomically as a checkpoint of the run ``record``.
+
+    The file carries ``run_json`` (the record) and ``complete`` (0 while the run goes on), as
+    the files of :func:`integrate_checkpointed` do; commands with their own output layout
+    (``metriplectic landau``, ``metriplectic vlasov``) checkpoint through this and
+    :func:`read_partial`.
+    """
+    from .io import atomic_path
+
+    path = Path(path)
+    _remove_stale_temporaries(path)
+    ds = ds.copy()
+    ds.attrs.update({"run_json": json.dumps(record), "complete": int(complete)})
+    with atomic_path(path) as tmp:
+        ds.to_netcdf(tmp, engine="h5netcdf")
+
+
+def read_partial(path: str | Path, record: dict[str, Any]) -> tuple[Any, bool]:
+    """``(dataset loaded into memory, complete)`` of a checkpoint of the run ``record``.
+
+    Raises :class:`CheckpointError` (one line, naming the file) when the file cannot be read,
+    holds no record, or was written by a run with other options.
+    """
+    import xarray as xr
+
+    try:
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            ds = ds.load()
+    except (OSError, ValueError, KeyError) as exc:
+        raise CheckpointError(f"--resume: cannot read {str(path)!r} as a checkpoint ({exc})") \
+            from None
+    if "run_json" not in ds.attrs:
+        raise CheckpointError(f"--resume: {str(path)!r} holds no checkpoint record (run_json)")
+    _same_run(path, json.loads(ds.attrs["run_json"]), record)
+    return ds, bool(int(ds.attrs.get("complete", 0)))
 
 
 def _merge_stats(parts: list[dict[str, Any]]) -> dict[str, Any]:
@@ -163,13 +212,7 @@ def integrate_checkpointed(
     resumed_from = None
     if resume and path.exists():
         old, old_record, complete = read_checkpoint(path)
-        if old_record != record:
-            differ = sorted(k for k in set(old_record) | set(record)
-                            if old_record.get(k) != record.get(k))
-            raise CheckpointError(
-                f"--resume: {str(path)!r} was written by a different run (differs in: "
-                f"{', '.join(differ)}); repeat that run's options or remove the file"
-            )
+        _same_run(path, old_record, record)
         if complete:
             return old
         done_rows = old.t.shape[0] - 1

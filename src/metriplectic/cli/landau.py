@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ._common import UsageError, emit_json, positive_float, positive_int
+from ._common import UsageError, check_out_file, emit_json, positive_float, positive_int
 
 CASES = ("bkw2d", "bkw3d", "maxwell-anisotropic", "coulomb-two-gaussians")
 METHODS = ("discrete-gradient", "euler", "heun", "midpoint", "tsit5", "dopri5")
@@ -32,7 +32,10 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--pairs", action="store_true",
                    help="use the tiled pair sum also for gamma = 0 (instead of the moments)")
     p.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
-    p.add_argument("--out", help="save velocities and observables to FILE.nc (NetCDF)")
+    p.add_argument("--out", help="save velocities and observables to FILE.nc (NetCDF, "
+                   "checkpointed after every saved time)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the incomplete --out FILE.nc of the same command")
     p.add_argument("--plot", metavar="DIR", help="write the figures (PNG) into DIR")
     p.set_defaults(func=run)
 
@@ -48,21 +51,30 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--n: expected at least 2 cells per direction; got {args.n}")
     if args.n_save < 2:
         raise UsageError(f"--n-save: expected at least 2 saved times; got {args.n_save}")
-    if args.out and not args.out.endswith(".nc"):
-        raise UsageError(f"--out: expected a NetCDF file name ending in .nc; got {args.out!r}")
+
+    if args.resume and not args.out:
+        raise UsageError("--resume: needs --out FILE.nc (the checkpoint to continue)")
+    check_out_file(args.out)  # an empty or unwritable --out is refused before the run
 
     from ..landau.driver import setup, simulate
 
     problem = setup(args.case, args.n, entropy=args.entropy, moments=not args.pairs)
     try:
-        result = simulate(problem, args.method, args.dt, args.t_end, args.n_save)
-    except ValueError as exc:
+        result = simulate(problem, args.method, args.dt, args.t_end, args.n_save,
+                          checkpoint=args.out, resume=args.resume)
+    except ValueError as exc:  # CheckpointError included
         raise UsageError(str(exc)) from None
     if args.out:
-        from ..io import atomic_write_with
+        import json
+
+        import numpy as np
+
+        from ..checkpoint import write_partial
 
         ds = result.to_dataset()
-        atomic_write_with(args.out, lambda p: ds.to_netcdf(p, engine="h5netcdf"))
+        ds.attrs["stats_json"] = json.dumps({k: float(v) for k, v in result.stats.items()
+                                             if np.ndim(v) == 0})
+        write_partial(args.out, ds, result.record, complete=True)
     if args.plot:
         from ..landau.plots import write_figures
 

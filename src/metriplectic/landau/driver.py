@@ -12,6 +12,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import jax
@@ -118,6 +119,7 @@ class LandauResult:
     v: np.ndarray
     obs: dict[str, np.ndarray]
     stats: dict[str, Any] = field(default_factory=dict)
+    record: dict[str, Any] | None = None  # what identifies the run (see run_record)
 
     def to_json(self) -> dict[str, Any]:
         p = self.problem
@@ -217,10 +219,54 @@ def _check_run(c: Case, dt: float, t_end: float, n_save: int) -> int:
     return n_steps
 
 
+def run_record(problem: LandauProblem, method: str, dt: float, t_end: float,
+               n_save: int) -> dict[str, Any]:
+    """What identifies a run (the checkpoint of another run is never continued)."""
+    import hashlib
+
+    c = problem.case
+    digest = hashlib.sha256(np.ascontiguousarray(problem.v0, dtype=np.float64).tobytes()
+                            + np.ascontiguousarray(problem.w, dtype=np.float64).tobytes())
+    return {"command": "landau", "case": c.name, "n": problem.n, "entropy": problem.entropy,
+            "moments": bool(problem.moments), "particles": int(problem.w.size),
+            "state_sha256": digest.hexdigest()[:32], "method": method, "dt": float(dt),
+            "t_end": float(t_end), "n_save": int(n_save)}
+
+
+def _merge(acc: dict[str, Any], st: dict[str, Any]) -> None:
+    for key, val in st.items():
+        fn = min if key == "dS_min" else (max if key.endswith("_max") else (lambda a, b: a + b))
+        acc[key] = fn(acc[key], val) if key in acc else val
+
+
+def _checkpoint_dataset(problem: LandauProblem, ts: np.ndarray, vs: list[np.ndarray],
+                        acc: dict[str, Any]) -> Any:
+    import json
+
+    import xarray as xr
+
+    return xr.Dataset({"velocity": (("time", "particle", "component"), np.stack(vs)),
+                       "weight": (("particle",), problem.w)},
+                      coords={"time": ts[:len(vs)]},
+                      attrs={"stats_json": json.dumps({k: float(v) for k, v in acc.items()})})
+
+
 def simulate(problem: LandauProblem, method: str = "discrete-gradient", dt: float = 0.01,
-             t_end: float | None = None, n_save: int = 11) -> LandauResult:
+             t_end: float | None = None, n_save: int = 11, *, checkpoint: Any = None,
+             resume: bool = False) -> LandauResult:
     """Integrate from the case's t0 to ``t_end`` with fixed step ``dt``, saving ``n_save``
-    evenly spaced states (rounded to whole steps)."""
+    evenly spaced states (rounded to whole steps).
+
+    With ``checkpoint`` (a ``.nc`` path) the velocities so far are written atomically after
+    every saved interval, marked incomplete (:func:`metriplectic.checkpoint.write_partial`);
+    ``resume=True`` continues such a file written by the same run from its last saved state.
+    Every interval is computed from the state at its start only, so a resumed run equals an
+    uninterrupted one bit for bit (both methods use a fixed step).
+    """
+    import json
+
+    from ..checkpoint import read_partial, write_partial
+
     c = problem.case
     t_end = c.t_end if t_end is None else float(t_end)
     if method not in METHODS:
@@ -228,32 +274,44 @@ def simulate(problem: LandauProblem, method: str = "discrete-gradient", dt: floa
     n_steps = _check_run(c, dt, t_end, n_save)
     idx = np.unique(np.round(np.linspace(0, n_steps, min(n_save, n_steps + 1))).astype(int))
     ts = c.t0 + idx * dt
-    v = jnp.asarray(problem.v0)
-    t_start = time.perf_counter()
+    record = run_record(problem, method, dt, t_end, n_save)
+    vs = [np.asarray(problem.v0)]
+    acc: dict[str, Any] = {}
     stats: dict[str, Any] = {"steps": n_steps}
-    if method == "discrete-gradient":
-        advance = problem.dg_advance()
-        vs = [np.asarray(v)]
-        acc: dict[str, Any] = {}
-        for k in np.diff(idx):
-            v, st = advance(v, dt, int(k))
-            for key, val in st.items():
-                fn = min if key == "dS_min" else (max if key.endswith("_max") else
-                                                  (lambda a, b: a + b))
-                acc[key] = fn(acc[key], val) if key in acc else val
-            vs.append(np.asarray(v))
-            if not np.all(np.isfinite(vs[-1])):
-                raise RuntimeError("discrete-gradient: the state became non-finite; "
-                                   "reduce --dt")
+    if resume and checkpoint is not None and Path(checkpoint).exists():
+        ds, _ = read_partial(checkpoint, record)
+        vs = list(np.asarray(ds["velocity"]))
+        acc = json.loads(ds.attrs.get("stats_json", "{}"))
+        stats["resumed_from_t"] = float(ts[len(vs) - 1])
+    v = jnp.asarray(vs[-1])
+    t_start = time.perf_counter()
+    advance = problem.dg_advance() if method == "discrete-gradient" else None
+    rhs = None if advance is not None else problem.compiled("field")
+    max_steps = int(np.max(np.diff(idx))) + 2
+    for i in range(len(vs) - 1, len(idx) - 1):
+        k = int(idx[i + 1] - idx[i])
+        if advance is not None:
+            v, st = advance(v, dt, k)
+            _merge(acc, st)
+        else:
+            # the field is autonomous: every interval from local time 0 (steps then land on
+            # k dt as in the first interval; from ts[i] rounding could leave a sliver step)
+            v = solve_explicit(rhs, v, jnp.asarray(0.0), jnp.asarray([0.0, k * dt]), dt,
+                               method, max_steps=max_steps)[-1]
+        vs.append(np.asarray(v))
+        if not np.all(np.isfinite(vs[-1])):
+            raise RuntimeError(f"{method}: the state became non-finite; reduce --dt")
+        if checkpoint is not None:
+            write_partial(checkpoint, _checkpoint_dataset(problem, ts, vs, acc), record,
+                          complete=False)
+    if advance is not None:
         if acc["delta_max"] > 1e-8:
             raise RuntimeError(f"discrete-gradient: Newton did not converge (last correction "
                                f"{acc['delta_max']:.1e} of max|v|); reduce --dt")
         stats.update(acc)
         stats["newton_mean"] = acc["newton"] / n_steps
         stats["gmres_mean"] = acc["gmres"] / n_steps
-        vs = np.stack(vs)
-    else:
-        vs = np.asarray(solve_explicit(problem.compiled("field"), v, c.t0, jnp.asarray(ts), dt,
-                                       method))
     stats["wall_time_s"] = time.perf_counter() - t_start
-    return LandauResult(problem, method, dt, ts, vs, observables(problem, ts, vs), stats)
+    vs_all = np.stack(vs)
+    return LandauResult(problem, method, dt, ts, vs_all, observables(problem, ts, vs_all), stats,
+                        record)

@@ -178,18 +178,21 @@ def make_dg_advance(apply_G: Apply, S: Callable, w: jax.Array, *,
 
 
 def solve_explicit(field: Callable[[jax.Array], jax.Array], v0: jax.Array, t0: float,
-                   ts: jax.Array, dt: float, method: str) -> jax.Array:
+                   ts: jax.Array, dt: float, method: str,
+                   max_steps: int | None = None) -> jax.Array:
     """Integrate :math:`\\dot v = f(v)` with a fixed-step explicit diffrax solver; the states at
-    ``ts`` (shape (T, N, d))."""
+    ``ts`` (shape (T, N, d)). ``max_steps`` (default: the steps to ``ts[-1]`` plus 2) is part of
+    the compiled program: callers that integrate in segments pass one value for all."""
     import diffrax
 
     if method not in EXPLICIT:
         raise ValueError(f"method: unknown explicit method {method!r}; valid: {sorted(EXPLICIT)}")
     solver = getattr(diffrax, EXPLICIT[method])()
-    t1 = float(ts[-1])
-    n_steps = int(round((t1 - t0) / dt))
+    t1 = ts[-1]  # arrays, not floats: one compiled program serves every segment
+    if max_steps is None:
+        max_steps = int(round((float(t1) - float(t0)) / dt)) + 2
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(lambda t, y, args: field(y)), solver, t0, t1, dt0=dt, y0=v0,
+        diffrax.ODETerm(lambda t, y, args: field(y)), solver, jnp.asarray(t0), t1, dt0=dt, y0=v0,
         saveat=diffrax.SaveAt(ts=ts), stepsize_controller=diffrax.ConstantStepSize(),
-        max_steps=n_steps + 2)
+        max_steps=max_steps)
     return sol.ys
