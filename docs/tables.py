@@ -1,0 +1,290 @@
+"""The measured tables of docs/: generated here, checked against a fresh computation by the tests.
+
+    python docs/tables.py              # print every table
+    python docs/tables.py --write      # rewrite the tables in docs/*.md
+    python docs/tables.py NAME ...     # only these
+
+A table in a Markdown page is marked by the line ``<!-- table: NAME -->`` right above it; NAME is
+a key of :data:`TABLES`, whose function returns the table's lines (header, rule, rows).
+``tests/test_docs_tables.py`` recomputes every marked table and compares it with the page cell by
+cell: words must be equal, numbers must agree to the digits printed, and numbers at the level of
+round-off (below ``ROUNDOFF`` in absolute value, or counted in ``eps``) within a factor of
+``ROUNDOFF_FACTOR``, since their last bits depend on the machine's floating-point code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+EPS = float(np.finfo(float).eps)
+#: Below this, a printed number is round-off: compared within a factor, not to its digits.
+ROUNDOFF = 1e-12
+ROUNDOFF_FACTOR = 10.0
+MARK = re.compile(r"^<!-- table: ([\w.-]+) -->\s*$")
+
+
+# ----------------------------------------------------------------------------- formatting
+def _e(x: float) -> str:
+    return f"{x:.1e}"
+
+
+def _eps(x: float) -> str:
+    """A relative error at round-off, with its size in units of machine epsilon."""
+    return f"{x:.1e} ({x / EPS:.0f} eps)"
+
+
+def _g(x: float) -> str:
+    return f"{x:.3g}" if abs(x) >= 1e-3 else _e(x)
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    return ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |",
+            *("| " + " | ".join(r) + " |" for r in rows)]
+
+
+def _load(path: Path, name: str):
+    """A module of this repository by file (the test modules hold the check controls)."""
+    if str(path.parent) not in sys.path:  # the test modules import their conftest
+        sys.path.insert(0, str(path.parent))
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+# ----------------------------------------------------------------------------- the examples
+def _example_runs(name: str, dopri8: list[tuple[str, dict]]) -> tuple:
+    from metriplectic.integrate import integrate
+    from metriplectic.zoo import get_example
+
+    ex = get_example(name)
+    system, z0 = ex.build()
+    eq = ex.equilibrium(system, z0)
+    runs = []
+    for label, kw in dopri8:
+        runs.append((label, integrate(system, z0, ex.t_end, **kw)))
+    steps = int(round(ex.t_end / ex.dt))
+    grouped = f"{steps:,}".replace(",", " ")
+    runs.append((f"discrete-gradient, dt = {ex.dt:g} ({grouped} steps)",
+                 integrate(system, z0, ex.t_end, method="discrete-gradient", dt=ex.dt)))
+    return ex, system, z0, eq, runs
+
+
+def _energy_cell(traj, bound: float = 1e-10) -> str:
+    e = float(traj.energy_error().max())
+    if traj.method == "discrete-gradient":
+        return _eps(e)
+    return f"**{_e(e)}** (above the {bound:.0e} target)" if e > bound else _e(e)
+
+
+_DEFAULTS = ("dopri8, driver defaults (rtol = atol = 1e-13)", {})
+
+
+def _declared(ex) -> tuple[str, dict]:
+    tol = f"rtol = atol = {ex.rtol:g}" if ex.rtol == ex.atol else \
+        f"rtol = {ex.rtol:g}, atol = {ex.atol:g}"
+    return (f"dopri8, {tol} (the example's declared `rtol`, `atol`)",
+            {"rtol": ex.rtol, "atol": ex.atol})
+
+
+def _friction(name: str) -> list[str]:
+    from metriplectic.zoo import get_example
+
+    ex = get_example(name)
+    ex, system, z0, eq, runs = _example_runs(name, [_declared(ex), _DEFAULTS])
+    rows = [[label, _energy_cell(tr), _g(float(np.abs(tr.z_final - eq).max()))]
+            for label, tr in runs]
+    return _table(["method", "worst relative energy error",
+                   "max distance of z(t_end) from the equilibrium"], rows)
+
+
+def _gas_containers() -> list[str]:
+    ex, system, z0, eq, runs = _example_runs("gas-containers", [_DEFAULTS])
+    rows = [[label, _energy_cell(tr), _e(float(np.abs(tr.z_final - eq).max()))]
+            for label, tr in runs]
+    return _table(["method", "worst relative energy error",
+                   "max distance of z(t_end) from the equilibrium"], rows)
+
+
+def _conduction(name: str) -> list[str]:
+    from metriplectic.zoo import conduction as C
+
+    exact = C.two_body_exact if name == "conduction-two-bodies" else C.chain_exact
+    what = "solution" if name == "conduction-two-bodies" else "mode decay"
+    ex, system, z0, eq, runs = _example_runs(name, [_DEFAULTS])
+    rows = []
+    for label, tr in runs:
+        err = float(np.abs(tr.z - exact(system, z0, tr.t)).max())
+        second = " (second order)" if tr.method == "discrete-gradient" else ""
+        rows.append([label, _energy_cell(tr), _e(float(np.abs(tr.z_final - eq).max())),
+                     _e(err) + second])
+    return _table(["method", "worst relative energy error",
+                   "max distance of z(t_end) from the equilibrium",
+                   f"max distance from the exact {what}"], rows)
+
+
+def _thermoelastic() -> list[str]:
+    from metriplectic.zoo import thermoelastic_pendulum as tep
+
+    ex, system, z0, eq, runs = _example_runs("thermoelastic-pendulum", [_DEFAULTS])
+    eq_inv = tep.invariant_coordinates(eq)
+    L0 = float(tep.angular_momentum(np.asarray(z0)[None])[0])
+    rows = []
+    for label, tr in runs:
+        L = tep.angular_momentum(tr.z)
+        dL = _e(float(np.abs(L - L[0]).max()))
+        rows.append([label, _energy_cell(tr),
+                     f"**{dL}**" if tr.method == "discrete-gradient" else dL,
+                     _e(float(np.abs(tep.invariant_coordinates(tr.z_final) - eq_inv).max()))])
+    return _table(["method", "worst relative energy error",
+                   f"worst angular-momentum error ($L_0 = {L0:.2f}$)",
+                   "distance from the equilibrium (invariant coordinates)"], rows)
+
+
+# ----------------------------------------------------------------------------- the checks
+def _checks_dense() -> list[str]:
+    return _load(ROOT / "tests" / "test_checks.py", "_docs_test_checks").residual_table() \
+        .splitlines()
+
+
+def _checks_probe() -> list[str]:
+    return _load(ROOT / "tests" / "test_probes.py", "_docs_test_probes").residual_table() \
+        .splitlines()
+
+
+TABLES: dict[str, Callable[[], list[str]]] = {
+    "friction-oscillator": lambda: _friction("friction-oscillator"),
+    "friction-pendulum": lambda: _friction("friction-pendulum"),
+    "gas-containers": _gas_containers,
+    "conduction-two-bodies": lambda: _conduction("conduction-two-bodies"),
+    "conduction-chain": lambda: _conduction("conduction-chain"),
+    "thermoelastic-pendulum": _thermoelastic,
+    "checks-dense": _checks_dense,
+    "checks-probe": _checks_probe,
+}
+
+
+# ----------------------------------------------------------------------------- pages
+def marked_tables(text: str) -> list[tuple[str, int, int]]:
+    """``(name, first line, end line)`` of every marked table of a page (0-based lines)."""
+    lines = text.splitlines()
+    found = []
+    for i, line in enumerate(lines):
+        m = MARK.match(line)
+        if m:
+            j = i + 1
+            while j < len(lines) and lines[j].startswith("|"):
+                j += 1
+            found.append((m.group(1), i + 1, j))
+    return found
+
+
+def pages() -> list[Path]:
+    return sorted(DOCS.rglob("*.md"))
+
+
+def write(names: list[str] | None = None) -> list[str]:
+    """Regenerate the marked tables (all, or ``names``) in place; returns the names written."""
+    done = []
+    for page in pages():
+        text = page.read_text()
+        lines = text.splitlines()
+        for name, a, b in reversed(marked_tables(text)):
+            if names and name not in names:
+                continue
+            lines[a:b] = TABLES[name]()
+            done.append(name)
+        new = "\n".join(lines) + ("\n" if text.endswith("\n") else "")
+        if new != text:
+            page.write_text(new)
+    return done
+
+
+# ----------------------------------------------------------------------------- comparison
+_NUM = re.compile(r"[-+]?\d+(?: \d{3})*(?:\.\d+)?(?:e[-+]?\d+)?(?: eps)?")
+
+
+def _numbers(cell: str) -> tuple[str, list[str]]:
+    nums = _NUM.findall(cell)
+    return _NUM.sub("#", cell), nums
+
+
+def _decimals(text: str) -> tuple[int, int]:
+    mant, _, exp = text.partition("e")
+    return (len(mant.split(".")[1]) if "." in mant else 0), (int(exp) if exp else 0)
+
+
+def numbers_agree(printed: str, fresh: str) -> bool:
+    """Whether two printed numbers agree (see the module docstring)."""
+    counted = printed.endswith(" eps")
+    a = float(printed.removesuffix(" eps").replace(" ", ""))
+    b = float(fresh.removesuffix(" eps").replace(" ", ""))
+    if counted or max(abs(a), abs(b)) < ROUNDOFF:
+        # round-off: the same size within a factor (an exact zero counts as 1e-16, one eps
+        # count as 1), and the same sign unless both are that small
+        lo, hi = sorted((abs(a), abs(b)))
+        floor = 1.0 if counted else 1e-16
+        return bool(hi <= ROUNDOFF_FACTOR * max(lo, floor) and (
+            np.sign(a) * np.sign(b) >= 0 or hi <= ROUNDOFF_FACTOR * floor))
+    decimals, exp = _decimals(printed.replace(" ", ""))
+    unit = 10.0 ** (exp - decimals)
+    return bool(abs(a - b) <= 0.5001 * unit + 1e-12 * abs(a))
+
+
+def compare(printed: list[str], fresh: list[str]) -> list[str]:
+    """The differences between a page's table and a fresh one (empty: they agree)."""
+    def cells(lines: list[str]) -> list[list[str]]:
+        return [[c.strip() for c in line.strip().strip("|").split("|")] for line in lines]
+
+    problems = []
+    p_rows, f_rows = cells(printed), cells(fresh)
+    if len(p_rows) != len(f_rows):
+        return [f"{len(p_rows)} rows printed, {len(f_rows)} computed"]
+    for i, (pr, fr) in enumerate(zip(p_rows, f_rows)):
+        if len(pr) != len(fr):
+            problems.append(f"row {i}: {len(pr)} cells printed, {len(fr)} computed")
+            continue
+        for j, (pc, fc) in enumerate(zip(pr, fr)):
+            if i == 1:
+                continue  # the rule line
+            (pt, pn), (ft, fn) = _numbers(pc), _numbers(fc)
+            if pt != ft or len(pn) != len(fn) or not all(map(numbers_agree, pn, fn)):
+                problems.append(f"row {i}, column {j}: printed {pc!r}, computed {fc!r}")
+    return problems
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("names", nargs="*", help=f"tables (default all): {', '.join(TABLES)}")
+    parser.add_argument("--write", action="store_true", help="rewrite the tables in docs/")
+    args = parser.parse_args(argv)
+    unknown = sorted(set(args.names) - set(TABLES))
+    if unknown:
+        parser.error(f"NAME: unknown {unknown}; valid: {', '.join(TABLES)}")
+    if args.write:
+        print("written:", ", ".join(write(args.names or None)))
+        return 0
+    import time
+
+    for name in args.names or TABLES:
+        start = time.perf_counter()
+        lines = TABLES[name]()
+        print(f"{name}: {time.perf_counter() - start:.1f} s", file=sys.stderr)
+        print(f"<!-- table: {name} -->")
+        print("\n".join(lines))
+        print()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

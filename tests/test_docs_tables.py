@@ -1,0 +1,80 @@
+"""The measured tables of docs/ agree with a fresh computation (docs/tables.py generates them).
+
+Every table marked ``<!-- table: NAME -->`` in a page is recomputed and compared cell by cell:
+words equal, numbers to the digits printed, round-off within a factor (docs/tables.py). The rule
+itself has negative controls: a stale number, a lost bold mark, a flipped sign are caught.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("docs_tables", ROOT / "docs" / "tables.py")
+tables = importlib.util.module_from_spec(_spec)
+sys.modules["docs_tables"] = tables
+_spec.loader.exec_module(tables)
+
+
+def _marked() -> list[tuple[str, Path, list[str]]]:
+    out = []
+    for page in tables.pages():
+        text = page.read_text()
+        lines = text.splitlines()
+        for name, a, b in tables.marked_tables(text):
+            out.append((name, page, lines[a:b]))
+    return out
+
+
+MARKED = _marked()
+
+
+def test_every_generator_has_its_table_and_every_mark_a_generator():
+    names = [name for name, _, _ in MARKED]
+    assert sorted(names) == sorted(tables.TABLES), (names, list(tables.TABLES))
+    assert all(len(lines) >= 3 for _, _, lines in MARKED)  # header, rule, at least one row
+
+
+@pytest.mark.parametrize("name, page, printed", MARKED,
+                         ids=[f"{p.name}:{n}" for n, p, _ in MARKED])
+def test_docs_table_matches_a_fresh_computation(name, page, printed):
+    problems = tables.compare(printed, tables.TABLES[name]())
+    assert not problems, (f"{page.relative_to(ROOT)} table {name!r} is stale; "
+                          f"rerun `python docs/tables.py --write {name}`:\n" + "\n".join(problems))
+
+
+@pytest.mark.parametrize("printed, fresh, ok", [
+    ("1.5e-11", "1.54e-11", True),     # rounds to the printed digits
+    ("1.2e-11", "1.5e-11", False),     # a stale number above round-off
+    ("0.643", "0.6434", True),
+    ("0.643", "0.646", False),
+    ("8.7e-04", "8.74e-04", True),
+    ("4.9e-15", "3.1e-15", True),      # round-off: the same size, not the same digits
+    ("4.9e-15", "9.0e-13", False),     # a hundredfold worse is a regression
+    ("0.0e+00", "1.0e-17", True),      # an exact zero against round-off
+    ("0.0e+00", "5.0e-15", False),
+    ("22 eps", "25 eps", True),
+    ("22 eps", "400 eps", False),
+    ("-1.0e+00", "1.0e+00", False),    # a sign flip of a failing control
+    ("-3.3e-16", "2.0e-16", True),     # the sign of round-off is noise
+    ("10 000", "10 000", True),
+])
+def test_number_rule(printed, fresh, ok):
+    assert tables.numbers_agree(printed, fresh) is ok
+
+
+def test_compare_names_the_cell_that_differs():
+    table = tables._table(["method", "error", "failed"],
+                          [["dopri8", "1.6e-12", ""], ["broken", "**1.3e+00**", "H null for G"]])
+    assert tables.compare(table, table) == []
+    stale = [line.replace("1.6e-12", "4.4e-11") for line in table]
+    unbold = [line.replace("**1.3e+00**", "1.3e+00") for line in table]
+    words = [line.replace("H null for G", "") for line in table]
+    for other in (stale, unbold, words):
+        (problem,) = tables.compare(other, table)
+        assert problem.startswith(("row 2", "row 3"))
+    assert tables.compare(table[:-1], table) == ["3 rows printed, 4 computed"]  # lines
