@@ -151,6 +151,27 @@ def _thermoelastic() -> list[str]:
                    "distance from the equilibrium (invariant coordinates)"], rows)
 
 
+# ----------------------------------------------------------------------------- the servo-motor
+def _rigid_body_reproduction() -> list[str]:
+    from metriplectic.reproduce import PAPER_RUNS, run_cases
+
+    def small(v: float) -> str:
+        return f"{v:.9f}" if abs(v) > 1e-3 else f"{v:.1e}"
+
+    def vec(v) -> str:
+        return "(" + ", ".join(small(x) if x != 0 else "0" for x in v) + ")"
+
+    rows = []
+    for res in run_cases(list(PAPER_RUNS)):
+        s = res.summary
+        L0 = "(" + ", ".join(f"{x:g}" for x in res.L0) + ")"
+        rows.append([f"{res.gain:+g}", L0, str(s["axis"]), f"{s['time_to_1deg']:.1f}",
+                     f"{s['time_to_angle_tol']:.1f}", f"{s['t_end']:.1f}", vec(s["L_final"]),
+                     vec(s["L_final_predicted"])])
+    return _table(["2kC'", "L(0)", "axis", "time to 1 deg", "time to 1e-6 rad", "t_end",
+                   "L_final", "predicted"], rows)
+
+
 # ----------------------------------------------------------------------------- the checks
 def _checks_dense() -> list[str]:
     return _load(ROOT / "tests" / "test_checks.py", "_docs_test_checks").residual_table() \
@@ -169,6 +190,7 @@ TABLES: dict[str, Callable[[], list[str]]] = {
     "conduction-two-bodies": lambda: _conduction("conduction-two-bodies"),
     "conduction-chain": lambda: _conduction("conduction-chain"),
     "thermoelastic-pendulum": _thermoelastic,
+    "rigid-body-reproduction": _rigid_body_reproduction,
     "checks-dense": _checks_dense,
     "checks-probe": _checks_probe,
 }
