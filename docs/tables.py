@@ -172,6 +172,20 @@ def _rigid_body_reproduction() -> list[str]:
                    "L_final", "predicted"], rows)
 
 
+def _cycle_exponents() -> list[str]:
+    """The table of ``metriplectic cycle rigid-body --table`` (docs/euler-angles.md)."""
+    import contextlib
+    import io
+
+    from metriplectic.cli import main
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(["cycle", "rigid-body", "--table"])
+    assert code == 0, code
+    return [line for line in out.getvalue().splitlines() if line.startswith("|")]
+
+
 # ----------------------------------------------------------------------------- the checks
 def _checks_dense() -> list[str]:
     return _load(ROOT / "tests" / "test_checks.py", "_docs_test_checks").residual_table() \
@@ -191,6 +205,7 @@ TABLES: dict[str, Callable[[], list[str]]] = {
     "conduction-chain": lambda: _conduction("conduction-chain"),
     "thermoelastic-pendulum": _thermoelastic,
     "rigid-body-reproduction": _rigid_body_reproduction,
+    "cycle-exponents": _cycle_exponents,
     "checks-dense": _checks_dense,
     "checks-probe": _checks_probe,
 }
