@@ -11,7 +11,9 @@ the imports and the tracing, which are most of the cost.
 **Keys.** An entry is found by a SHA-256 digest of: the library's version and the contents of
 its source files; the JAX and jaxlib versions, the backend and device kind; the *identity* of
 the system (its static fields and the code of its functions, including closures and the source
-file each function is defined in; see :func:`identity`); the shapes and dtypes of every input;
+file each function is defined in; see :func:`identity`), but not its labels (the system's name
+and description, the names of its components and axes: two systems that differ only there share
+one program); the shapes and dtypes of every input;
 and the method, tolerances and other options that are baked into the program. A changed
 library, system or option therefore never meets a stale program.
 
@@ -126,7 +128,11 @@ def _feed(obj: Any, h: Any, depth: int) -> None:
     if depth > 12:
         h.update(b"<deep>")
         return
-    if isinstance(obj, functools.partial):
+    custom = getattr(type(obj), "__cache_key__", None)
+    if custom is not None and not isinstance(obj, type):  # e.g. a layout without its labels
+        h.update(f"key {type(obj).__module__}.{type(obj).__qualname__}".encode())
+        _feed(custom(obj), h, depth + 1)
+    elif isinstance(obj, functools.partial):
         h.update(b"partial")
         for part in (obj.func, obj.args, obj.keywords):
             _feed(part, h, depth + 1)
@@ -160,6 +166,8 @@ def _feed(obj: Any, h: Any, depth: int) -> None:
 
         h.update(f"dc {type(obj).__module__}.{type(obj).__qualname__}".encode())
         for f in dataclasses.fields(obj):
+            if f.metadata.get("label"):  # names and descriptions: not part of the program
+                continue
             h.update(f.name.encode())
             _feed(getattr(obj, f.name, None), h, depth + 1)
     elif _is_array(obj):
@@ -196,7 +204,13 @@ def _is_array(obj: Any) -> bool:
 
 
 def identity(obj: Any) -> str:
-    """A digest of ``obj`` that changes whenever its functions' code or its data change."""
+    """A digest of ``obj`` that changes whenever its functions' code or its data change.
+
+    Labels are left out: dataclass fields declared with ``metadata={"label": True}`` (a
+    system's ``name`` and ``description``), and an object with a ``__cache_key__()`` method is
+    described by what that returns (a :class:`~metriplectic.state.StateLayout`: its kind and
+    field shapes, not its component or axis names).
+    """
     h = hashlib.sha256()
     _feed(obj, h, 0)
     return h.hexdigest()
@@ -293,6 +307,28 @@ def _write(path: Path, program: Any, n_in: int, n_out: int) -> None:
         pass
 
 
+_JAX_HIT_EVENT = "/jax/compilation_cache/cache_hits"
+_jax_hits = 0
+_listening = False
+
+
+def _on_jax_event(event: str, **kwargs: Any) -> None:
+    global _jax_hits
+    if event == _JAX_HIT_EVENT:
+        _jax_hits += 1
+
+
+def _jax_cache_hits() -> int:
+    """How many compilations JAX's persistent cache has answered in this process so far."""
+    global _listening
+    if not _listening:
+        import jax.monitoring
+
+        jax.monitoring.register_event_listener(_on_jax_event)
+        _listening = True
+    return _jax_hits
+
+
 def compiled(name: str, build: Callable[[], Callable[..., tuple]], args: tuple[Any, ...],
              key: Any) -> Callable[..., tuple]:
     r"""The compiled program ``build()(*args) -> tuple of arrays``, from the cache if possible.
@@ -320,8 +356,12 @@ def compiled(name: str, build: Callable[[], Callable[..., tuple]], args: tuple[A
         # equinox's trace cache never hands a stored program a check traced with a callback)
         with _no_host_callbacks():
             lowered = jax.jit(fn).lower(*args)
+        hits = _jax_cache_hits()
         program = lowered.compile()
-        if use_disk:
+        # an executable that JAX's own persistent cache (use_jax_cache) handed back serialises
+        # without its code on CPU ("Function ... not found" when the stored copy runs): store
+        # only what was compiled here. The next command then loads it from JAX's cache again.
+        if use_disk and _jax_cache_hits() == hits:
             n_out = len(jax.tree_util.tree_leaves(lowered.out_info))
             _write(path, program, len(args), n_out)
     _memory[memo] = program

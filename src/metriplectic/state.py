@@ -122,6 +122,11 @@ class StateLayout:
     def _key(self) -> tuple:
         return (self.kind, self.names, self.fields, self.dims)
 
+    def __cache_key__(self) -> tuple:
+        """What a compiled program depends on: the kind and the field names and shapes (the
+        user's functions see a dict's keys), not the component or axis names (labels)."""
+        return (self.kind, self.fields)
+
     def __eq__(self, other: object) -> bool:
         return isinstance(other, StateLayout) and self._key() == other._key()
 

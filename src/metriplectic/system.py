@@ -146,8 +146,9 @@ class MetriplecticSystem(eqx.Module):
     poisson_op: Operator | None = eqx.field(static=True)
     metric_op: Operator | None = eqx.field(static=True)
     layout: StateLayout = eqx.field(static=True)
-    name: str = eqx.field(static=True)
-    description: str = eqx.field(static=True)
+    # labels: not part of a compiled program's key (metriplectic._cache.identity)
+    name: str = eqx.field(static=True, metadata={"label": True})
+    description: str = eqx.field(static=True, metadata={"label": True})
     params: dict[str, jax.Array]
     zeta: jax.Array
 
