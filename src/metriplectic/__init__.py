@@ -36,6 +36,9 @@ if TYPE_CHECKING:  # the eager imports, for type checkers and readers
 
 #: Public name -> the module that defines it (relative to this package).
 _EXPORTS: dict[str, str] = {
+    "Chart": ".chart",
+    "ChartError": ".chart",
+    "integrate_in_chart": ".chart",
     "canonical_poisson": ".brackets",
     "constant_tensor": ".brackets",
     "direct_sum": ".brackets",
@@ -64,6 +67,8 @@ _EXPORTS: dict[str, str] = {
 
 __all__ = [
     "METHODS",
+    "Chart",
+    "ChartError",
     "ControlResult",
     "DiscreteGradient",
     "IntegrationError",
@@ -82,6 +87,7 @@ __all__ = [
     "get_method",
     "integrate",
     "integrate_ensemble",
+    "integrate_in_chart",
     "landau_system",
     "lie_poisson",
     "metric_from_energy",

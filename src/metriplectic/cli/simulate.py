@@ -46,7 +46,7 @@ def add_parser(sub: Any) -> None:
     rb.add_argument("--inertia", type=positive_float, nargs=3, metavar=("I1", "I2", "I3"))
     rb.add_argument("--gain", type=finite_float, help="servo gain 2kC'(L^2) (default 0.1)")
     rb.add_argument("--L0", type=finite_float, nargs=3, metavar=("A", "B", "C"))
-    rb.add_argument("--coordinates", choices=("L", "euler"), default="L",
+    rb.add_argument("--coordinates", choices=("L", "euler"), default=None,
                     help="L: angular momentum (default); euler: Euler angles and momenta")
     rb.add_argument("--chi0", type=finite_float, nargs=3, metavar=("A", "B", "C"),
                     help="initial Euler angles (theta, phi, psi) with --coordinates euler")
@@ -77,8 +77,46 @@ def parse_set(items: list[str]) -> dict[str, Any]:
     return out
 
 
+#: Options of the parser that set the example parameter of the same name, where the example
+#: lists them in its ``options`` (the others take ``--set KEY=VALUE``).
+_PARAMETER_OPTIONS = ("inertia", "gain", "L0", "chi0")
+
+
+def _base(ex: Any) -> str:
+    """The name an example is listed under among its coordinates (its first)."""
+    return next(iter(ex.coordinates.values()), ex.name)
+
+
+def _owners(accepts: Any) -> str:
+    from ..zoo import examples
+
+    names = sorted({_base(e) for e in examples().values() if accepts(e)})
+    return " or ".join(names) or "no built-in example"
+
+
+def _target(ex: Any, args: argparse.Namespace) -> Any:
+    """The example that runs: ``ex``, or ``ex`` in the coordinates ``--coordinates`` names;
+    every parameter option given must be one the target declares."""
+    from ..zoo import get_example
+
+    coords = args.coordinates
+    target = ex if coords is None else (
+        get_example(ex.coordinates[coords]) if coords in ex.coordinates else None)
+    hint = f"use --set KEY=VALUE for {ex.name}, valid keys {sorted(ex.defaults)}"
+    for key in _PARAMETER_OPTIONS:
+        if getattr(args, key) is None or (target is not None and key in target.options):
+            continue
+        via = [c for c, name in ex.coordinates.items() if key in get_example(name).options]
+        if via and target is not None:
+            raise UsageError(f"--{key}: only with --coordinates {' or '.join(via)}")
+        raise UsageError(f"--{key}: only for {_owners(lambda e, k=key: k in e.options)}; {hint}")
+    if target is None:
+        raise UsageError(f"--coordinates: only for {_owners(lambda e: coords in e.coordinates)}"
+                         f"; {hint}")
+    return target
+
+
 def run(args: argparse.Namespace) -> int:
-    from ..integrate import integrate
     from ..integrators.methods import get_method
     from ..zoo import get_example
 
@@ -99,50 +137,32 @@ def run(args: argparse.Namespace) -> int:
         except KeyError as exc:
             raise UsageError(f"NAME: {exc.args[0]}") from None
     overrides = parse_set(args.set)
-    is_rb = ex.name == "rigid-body"
-    if not is_rb:
-        used = [f for f in ("inertia", "gain", "L0", "chi0") if getattr(args, f) is not None]
-        if used or args.coordinates != "L":
-            raise UsageError(f"--{used[0] if used else 'coordinates'}: only for rigid-body; "
-                             f"use --set KEY=VALUE for {ex.name}, valid keys {sorted(ex.defaults)}")
-    else:
-        for key in ("inertia", "gain", "L0"):
-            if getattr(args, key) is not None:
-                overrides[key] = getattr(args, key)
-        if args.chi0 is not None and args.coordinates != "euler":
-            raise UsageError("--chi0: only with --coordinates euler")
+    target = _target(ex, args)
+    for key in _PARAMETER_OPTIONS:
+        if getattr(args, key) is not None:
+            overrides[key] = getattr(args, key)
     saved = False
-    method = args.method or ex.method
+    method = args.method or target.method
     info = get_method(method)
     dt = args.dt
     if info.family == "discrete-gradient" and dt is None:
-        dt = ex.dt
-    t_end = args.t_end if args.t_end is not None else ex.t_end
-    rtol = args.rtol if args.rtol is not None else ex.rtol
-    atol = args.atol if args.atol is not None else ex.atol
-    if is_rb and args.coordinates == "euler":
-        from ..zoo import rigid_body_euler as rbe
+        dt = target.dt
+    t_end = args.t_end if args.t_end is not None else target.t_end
+    rtol = args.rtol if args.rtol is not None else target.rtol
+    atol = args.atol if args.atol is not None else target.atol
+    system, z0 = target.build(**overrides)
+    plain = target.chart is None and not target.derived and target.entropy_casimir
+    if plain and args.out is not None and args.out.lower().endswith(".nc"):
+        # checkpointed as it goes: a killed run leaves a valid file marked incomplete
+        from ..checkpoint import integrate_checkpointed
 
-        inertia = overrides.get("inertia", ex.defaults["inertia"])
-        gain = overrides.get("gain", ex.defaults["gain"])
-        L0 = overrides.get("L0", ex.defaults["L0"])
-        chi0 = args.chi0 if args.chi0 is not None else rbe.DEFAULT_CHI0
-        system, z0 = rbe.make_euler(inertia=inertia, gain=gain, L0=L0, chi0=chi0)
-        traj = rbe.integrate_euler(system, z0, t_end, method=method, dt=dt, rtol=rtol,
-                                   atol=atol, n_save=args.n_save)
-    else:
-        system, z0 = ex.build(**overrides)
-        if args.out is not None and args.out.lower().endswith(".nc"):
-            # checkpointed as it goes: a killed run leaves a valid file marked incomplete
-            from ..checkpoint import integrate_checkpointed
-
-            traj = integrate_checkpointed(system, z0, t_end, out=args.out, resume=args.resume,
-                                          method=method, dt=dt, rtol=rtol, atol=atol,
-                                          n_save=args.n_save)
-            saved = True
-        else:
-            traj = integrate(system, z0, t_end, method=method, dt=dt, rtol=rtol,
-                             atol=atol, n_save=args.n_save)
+        traj = integrate_checkpointed(system, z0, t_end, out=args.out, resume=args.resume,
+                                      method=method, dt=dt, rtol=rtol, atol=atol,
+                                      n_save=args.n_save)
+        saved = True
+    else:  # as the example declares: its chart, split scheme and derived quantities
+        traj = target.integrate(system, z0, t_end, method=method, dt=dt, rtol=rtol, atol=atol,
+                                n_save=args.n_save)
     if args.resume and not saved:
         raise UsageError("--resume: needs --out FILE.nc (the checkpoint to continue)")
     if args.out is not None and not saved:
@@ -151,12 +171,14 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise UsageError(str(exc)) from None
     if args.json:
+        import numpy as np
+
         out = traj.to_dict()
-        if is_rb and "L" not in out:
-            out["L"] = out["state"]  # the rigid body's state is L itself
-        if is_rb:  # the user-facing parameters (the system stores k = |gain| and the sign)
-            out["inertia"] = list(map(float, overrides.get("inertia", ex.defaults["inertia"])))
-            out["gain"] = float(overrides.get("gain", ex.defaults["gain"]))
+        for key, source in target.json_aliases.items():
+            out.setdefault(key, out[source])
+        values = target.values(**overrides)  # as given (e.g. the system stores k = |gain|)
+        for key in target.json_params:
+            out[key] = np.asarray(values[key], dtype=float).tolist()
         emit_json(out)
     elif args.out is None:
         _summary(traj)

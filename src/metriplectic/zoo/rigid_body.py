@@ -48,6 +48,7 @@ from ._example import Example
 enable_x64()
 
 __all__ = [
+    "COORDINATES",
     "DEFAULT_INERTIA",
     "EXAMPLE",
     "ZETA",
@@ -64,6 +65,10 @@ __all__ = [
 ZETA = -1.0
 #: The paper's inertias (section 3, the figures): :math:`I_1 = 10, I_2 = 5, I_3 = 1`.
 DEFAULT_INERTIA = (10.0, 5.0, 1.0)
+#: The servo-motor's coordinates (``simulate ... --coordinates``) and their registered examples:
+#: the angular momentum L (this module) and the Euler angles with their momenta
+#: (:mod:`.rigid_body_euler`).
+COORDINATES = {"L": "rigid-body", "euler": "rigid-body-euler"}
 
 _so3 = lie_poisson(so3_structure_constants())
 
@@ -269,4 +274,8 @@ EXAMPLE = Example(
     dt=0.1,
     reference="Materassi & Morrison, Metriplectic formalism: friction and much more, sec. 3",
     equilibrium=_equilibrium,
+    coordinates=COORDINATES,
+    options=("inertia", "gain", "L0"),
+    json_params=("inertia", "gain"),
+    json_aliases={"L": "state"},  # the state is L itself
 )

@@ -51,12 +51,15 @@ integral of this particular :math:`H` (:math:`\{S, H\} = 0`), which is all that
 :math:`\dot H = 0`, :math:`\dot S\ge0` need.
 
 **Gimbal lock.** :math:`\det D = \sin\chi_1`: the chart is singular where the body 3-axis is
-parallel to the space Z axis. :func:`integrate_euler` stops there and raises
-:class:`GimbalLockError` (see :data:`GIMBAL_LOCK_TOL`).
+parallel to the space Z axis. The system's chart (:func:`euler_chart`, a
+:class:`metriplectic.chart.Chart` declared by the registered example ``rigid-body-euler``)
+ends there: :func:`integrate_euler` and ``metriplectic simulate rigid-body-euler`` stop and
+raise :class:`GimbalLockError` (see :data:`GIMBAL_LOCK_TOL`).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -65,15 +68,19 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._jax import enable_x64
+from ..chart import Chart, ChartError, integrate_in_chart
 from ..system import MetriplecticSystem
 from ..trajectory import Trajectory
-from .rigid_body import DEFAULT_INERTIA, ZETA, check_inertia
+from ._example import Example
+from .rigid_body import COORDINATES, DEFAULT_INERTIA, ZETA, check_inertia
 
 enable_x64()
 
 __all__ = [
     "DEFAULT_CHI0",
+    "DERIVED",
     "EULER_NAMES",
+    "EXAMPLE",
     "GIMBAL_LOCK_TOL",
     "GimbalLockError",
     "body_momentum",
@@ -81,6 +88,7 @@ __all__ = [
     "euler_A",
     "euler_D",
     "euler_D_inv",
+    "euler_chart",
     "integrate_euler",
     "make_euler",
     "paper_eq20_delta_p",
@@ -107,22 +115,14 @@ EULER_NAMES = ("chi1", "chi2", "chi3", "p1", "p2", "p3")
 GIMBAL_LOCK_TOL = 1e-6
 
 
-class GimbalLockError(RuntimeError):
+class GimbalLockError(ChartError):
     r"""The motion reached the Euler-angle singularity :math:`\sin\chi_1 = 0` (gimbal lock).
 
     Attributes: ``t``, the time at which :math:`|\sin\chi_1|` reached the threshold
     (interpolated between saved states); ``state``, the last saved state inside the chart;
     ``t_detected``, the end of the solver step that detected it; ``trajectory``, the saved
-    motion up to there.
+    motion up to there. A :class:`metriplectic.chart.ChartError`, hence a RuntimeError.
     """
-
-    def __init__(self, message: str, t: float, state: np.ndarray, trajectory: Any = None,
-                 t_detected: float | None = None) -> None:
-        super().__init__(message)
-        self.t = t
-        self.state = state
-        self.trajectory = trajectory
-        self.t_detected = t if t_detected is None else t_detected
 
 
 # ---------------------------------------------------------------------------- kinematics
@@ -337,72 +337,59 @@ def make_euler(
     return system, np.concatenate([chi, canonical_momentum(chi, L)])
 
 
-def _chart_sector(chi1: float) -> int:
+def _chart_sector(z0: Any) -> int:
     r"""The k with :math:`k\pi < \chi_1 < (k+1)\pi`: the chart sector a start lies in."""
-    return math.floor(chi1 / math.pi)
+    return math.floor(float(np.asarray(z0)[0]) / math.pi)
 
 
-def _make_event(tol: float, sector: int) -> Any:
-    r"""Event ``(t, z, system) -> bool``: :math:`\chi_1` within :math:`\arcsin(tol)` of the
-    edges of its sector :math:`(k\pi, (k+1)\pi)`, beyond them, or a non-finite state.
+def _chart_margin(tol: float) -> Any:
+    r"""Margin ``(z, k) -> ...``: the distance of :math:`\chi_1` from the edges
+    :math:`k\pi + \arcsin(tol)` and :math:`(k+1)\pi - \arcsin(tol)` of its sector, negative
+    beyond them.
 
     Testing the unwrapped angle rather than :math:`\sin\chi_1` also catches a step that jumps
     over the singular set (even twice: an exactly uniform rotation lets dopri8 take steps of
-    tens of time units). The functions are cached so that one ``(tol, k)`` compiles once.
+    tens of time units).
     """
-    key = (float(tol), int(sector))
-    if key not in _EVENTS:
-        delta = math.asin(key[0])
-        lo = key[1] * math.pi
-
-        def event(t: Any, z: jax.Array, system: Any) -> jax.Array:
-            x = z[0] - lo
-            return (x < delta) | (x > math.pi - delta) | ~jnp.all(jnp.isfinite(z))
-
-        _EVENTS[key] = event
-    return _EVENTS[key]
-
-
-_EVENTS: dict[tuple[float, int], Any] = {}
-
-
-def _locked(z: np.ndarray, tol: float, sector: int) -> np.ndarray:
-    """NumPy twin of the event, for saved states ``(..., 6)``."""
-    x = z[..., 0] - sector * math.pi
     delta = math.asin(tol)
-    return (x < delta) | (x > math.pi - delta) | ~np.all(np.isfinite(z), axis=-1)
+
+    def margin(z: Any, sector: Any) -> Any:
+        x = z[..., 0] - sector * math.pi
+        xp = jnp if isinstance(z, jax.Array) else np
+        return xp.minimum(x - delta, math.pi - delta - x)
+
+    return margin
 
 
-def _lock_error(traj: Trajectory, t_stop: float, z_stop: np.ndarray, tol: float,
-                sector: int) -> GimbalLockError:
-    """Locate the approach to the singular set in the saved rows and describe it in one line."""
-    ts, zs = np.asarray(traj.t, dtype=float), np.asarray(traj.z, dtype=float)
-    if ts.size == 0 or ts[-1] < t_stop:
-        ts, zs = np.append(ts, t_stop), np.concatenate([zs.reshape(-1, 6), z_stop[None]])
-    bad = _locked(zs, tol, sector)
-    j = int(np.argmax(bad)) if np.any(bad) else len(ts) - 1
-    if j == 0:
-        t_est, i = float(ts[0]), 0
-    else:
-        i = j - 1  # the last saved state inside the chart
-        x0, x1 = zs[i, 0] - sector * math.pi, zs[j, 0] - sector * math.pi
-        delta = math.asin(tol)
-        edge = delta if (not np.isfinite(x1) or x1 < delta) else math.pi - delta
-        frac = (edge - x0) / (x1 - x0) if np.isfinite(x1) and x1 != x0 else 1.0
-        t_est = float(ts[i] + min(max(frac, 0.0), 1.0) * (ts[j] - ts[i]))
-    chi, p = zs[i, :3], zs[i, 3:]
-    detected = "" if abs(t_stop - t_est) <= 1e-9 * max(1.0, abs(t_stop)) else (
-        f", detected at the end of the solver step at t = {t_stop:.6g}"
+def _describe(z: np.ndarray) -> str:
+    chi, p = z[:3], z[3:]
+    return (f"chi = ({chi[0]:.6g}, {chi[1]:.6g}, {chi[2]:.6g}), p = ({p[0]:.6g}, {p[1]:.6g}, "
+            f"{p[2]:.6g}), sin(chi1) = {math.sin(chi[0]):.3g}")
+
+
+@functools.cache
+def euler_chart(gimbal_tol: float = GIMBAL_LOCK_TOL) -> Chart:
+    r"""The Euler-angle chart of :func:`rigid_body_euler`: :math:`|\sin\chi_1| \ge` ``gimbal_tol``
+    within the interval :math:`(k\pi, (k+1)\pi)` of :math:`\chi_1` a run starts in.
+
+    Declared by the registered example ``rigid-body-euler`` and used by
+    :func:`integrate_euler`; reaching its edge raises :class:`GimbalLockError`. One chart per
+    tolerance (cached), so one compiled stopping event per tolerance and sector.
+    """
+    tol = float(gimbal_tol)
+    if not (math.isfinite(tol) and 0 < tol < 1):
+        raise ValueError(f"gimbal_tol: expected a number in (0, 1); got {gimbal_tol!r}")
+    return Chart(
+        name="z-x-z Euler-angle",
+        margin=_chart_margin(tol),
+        reference=_chart_sector,
+        limit=f"gimbal lock: sin(chi1) reached {tol:g} (the Euler-angle singularity "
+              "sin(chi1) = 0)",
+        describe=_describe,
+        advice="The z-x-z angles are singular when the body 3-axis is along the space Z axis: "
+               "integrate in L coordinates or start from other Euler angles",
+        error=GimbalLockError,
     )
-    message = (
-        f"gimbal lock: sin(chi1) reached {tol:g} (the Euler-angle singularity sin(chi1) = 0) "
-        f"at t = {t_est:.6g}{detected}; last state inside the chart, at t = {ts[i]:.6g}: "
-        f"chi = ({chi[0]:.6g}, {chi[1]:.6g}, {chi[2]:.6g}), p = ({p[0]:.6g}, {p[1]:.6g}, "
-        f"{p[2]:.6g}), sin(chi1) = {math.sin(chi[0]):.3g}. The z-x-z angles are singular when "
-        "the body 3-axis is along the space Z axis: integrate in L coordinates or start from "
-        "other Euler angles"
-    )
-    return GimbalLockError(message, t_est, zs[i].copy(), traj, t_detected=t_stop)
 
 
 def integrate_euler(
@@ -419,10 +406,12 @@ def integrate_euler(
 ) -> Trajectory:
     r"""Integrate :func:`rigid_body_euler` from one state ``z0 = (chi, p)``, guarding the chart.
 
-    The solver stops at the end of the first step where :math:`\chi_1` comes within
-    :math:`\arcsin(\text{gimbal\_tol})` of the ends of its starting interval
-    :math:`(k\pi, (k+1)\pi)`, or has left it (a step across the singular set), and a
-    :class:`GimbalLockError` giving the time and the state is raised. The discrete-gradient
+    The run is guarded by the chart :func:`euler_chart` (``gimbal_tol``), the property the
+    registered example ``rigid-body-euler`` declares: the solver stops at the end of the first
+    step where :math:`\chi_1` comes within :math:`\arcsin(\text{gimbal\_tol})` of the ends of
+    its starting interval :math:`(k\pi, (k+1)\pi)`, or has left it (a step across the singular
+    set), and a :class:`GimbalLockError` giving the time and the state is raised (see
+    :func:`metriplectic.chart.integrate_in_chart`). The discrete-gradient
     scheme runs in its Strang-split form (``DiscreteGradient(split=True)``, method label
     ``"discrete-gradient (Strang split)"``): the unsplit scheme's projected Poisson tensor assumes
     :math:`J\nabla S = 0`, false here, and would remove the rotation about :math:`L` from the
@@ -431,43 +420,57 @@ def integrate_euler(
     ``extras`` hold ``"chi"`` (T, 3), ``"p"`` (T, 3) and ``"L"`` (T, 3), the mapped body angular
     momentum :math:`L = D(\chi)^{-\top}p`.
     """
-    from ..integrate import integrate
-    from ..integrators.methods import get_method
-
     if not isinstance(system, MetriplecticSystem) or system.names != EULER_NAMES:
         raise TypeError("system: expected the Euler-angle rigid body of rigid_body_euler()")
-    tol = float(gimbal_tol)
-    if not (math.isfinite(tol) and 0 < tol < 1):
-        raise ValueError(f"gimbal_tol: expected a number in (0, 1); got {gimbal_tol!r}")
+    try:
+        tol = float(gimbal_tol)
+    except (TypeError, ValueError):
+        raise ValueError(f"gimbal_tol: expected a number in (0, 1); got {gimbal_tol!r}") from None
+    chart = euler_chart(tol)  # validates the tolerance
     z0 = system.check_state(z0, "z0")
     if z0.shape != (6,):
         raise ValueError(f"z0: expected one state of shape (6,); got shape {z0.shape}")
     _check_chi(z0[:3], tol)
-    sector = _chart_sector(float(z0[0]))
-    from ..integrators.discrete_gradient import DiscreteGradient
-
-    if isinstance(method, DiscreteGradient) or get_method(method).family == "discrete-gradient":
-        # S is not a Casimir of the canonical J here: the unsplit scheme's projected Poisson
-        # tensor would remove the rotation about L; the Strang split needs no such projection
-        config = method if isinstance(method, DiscreteGradient) else DiscreteGradient()
-        config = DiscreteGradient(**(config.options() | {"split": True}))
-        traj = integrate(system, z0, t_end, method=config, dt=dt, n_save=n_save)
-        locked = _locked(traj.z, tol, sector)
-        if np.any(locked):  # the fixed-step run is checked on its saved states
-            j = int(np.argmax(locked))
-            cut = Trajectory(t=traj.t[:j], z=traj.z[:j], energy=traj.energy[:j],
-                             entropy=traj.entropy[:j], names=traj.names, layout=traj.layout,
-                             method=traj.method, system=traj.system, params=traj.params,
-                             stats=traj.stats)
-            raise _lock_error(cut, float(traj.t[j]), traj.z[j], tol, sector)
-    else:
-        traj = integrate(system, z0, t_end, method=method, dt=dt, rtol=rtol, atol=atol,
-                         n_save=n_save, event=_make_event(tol, sector))
-        t_final = float(np.asarray(traj.stats["t_final"]))
-        z_final = np.asarray(traj.stats["z_final"], dtype=float)
-        if t_final < float(t_end) or bool(_locked(z_final, tol, sector)):
-            raise _lock_error(traj, t_final, z_final, tol, sector)
-    traj.extras["chi"] = traj.z[:, :3].copy()
-    traj.extras["p"] = traj.z[:, 3:].copy()
-    traj.extras["L"] = np.asarray(body_momentum(traj.z))
+    # S is not a Casimir of the canonical J here: the unsplit discrete-gradient scheme's
+    # projected Poisson tensor would remove the rotation about L; the Strang split needs no
+    # such projection (EXAMPLE.entropy_casimir is False)
+    traj = integrate_in_chart(system, z0, t_end, chart, method=EXAMPLE.configure(method), dt=dt,
+                              rtol=rtol, atol=atol, n_save=n_save)
+    for key, fn in DERIVED.items():
+        traj.extras[key] = fn(traj.z)
     return traj
+
+
+def _chi(z: np.ndarray) -> np.ndarray:
+    return np.array(z[..., :3])
+
+
+def _p(z: np.ndarray) -> np.ndarray:
+    return np.array(z[..., 3:])
+
+
+def _body_L(z: np.ndarray) -> np.ndarray:
+    return np.asarray(body_momentum(z))
+
+
+#: Quantities kept with every saved run: the angles, the momenta and the mapped body angular
+#: momentum :math:`L = D(\chi)^{-\top}p`, each ``(T, 3)``.
+DERIVED = {"chi": _chi, "p": _p, "L": _body_L}
+
+EXAMPLE = Example(
+    name="rigid-body-euler",
+    description="Rigid body with the servo-motor in Euler angles and their momenta "
+    "(seed paper, eqs. 15-21)",
+    defaults={"inertia": DEFAULT_INERTIA, "gain": 0.1, "L0": (0.1, 1.0, 0.1),
+              "chi0": DEFAULT_CHI0},
+    make=make_euler,
+    t_end=100.0,
+    dt=0.1,
+    reference="Materassi & Morrison, Metriplectic formalism: friction and much more, sec. 3",
+    chart=euler_chart(GIMBAL_LOCK_TOL),
+    entropy_casimir=False,
+    derived=DERIVED,
+    coordinates=COORDINATES,
+    options=("inertia", "gain", "L0", "chi0"),
+    json_params=("inertia", "gain"),
+)
