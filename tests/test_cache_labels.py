@@ -143,3 +143,15 @@ def test_an_executable_from_jax_cache_is_not_stored(tmp_path):
     # negative control: without the guard the third run loads a program stored without code
     unguarded = _toy_runs(tmp_path, "unguarded")
     assert unguarded[:2] == [expected] * 2 and unguarded[2] != expected
+
+
+def test_chart_words_are_labels_its_margin_is_not():
+    from metriplectic.chart import Chart
+
+    def chart(edge, words):
+        return Chart(name=words, margin=lambda z, ref: edge - z[..., 0], limit=words,
+                     advice=words, describe=lambda z: words)
+
+    event = chart(0.5, "q < 1/2").event(None)
+    assert _cache.identity(event) == _cache.identity(chart(0.5, "other words").event(None))
+    assert _cache.identity(event) != _cache.identity(chart(0.25, "q < 1/2").event(None))

@@ -25,7 +25,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable, Hashable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -50,6 +50,9 @@ class ChartError(RuntimeError):
         self.t_detected = t if t_detected is None else t_detected
 
 
+_LABEL = {"label": True}
+
+
 def _no_reference(z0: Any) -> None:
     return None
 
@@ -65,13 +68,14 @@ class Chart:
     ``error`` is the exception class raised (a :class:`ChartError`).
     """
 
-    name: str
+    # the words are labels, not part of the compiled stopping event (metriplectic._cache)
+    name: str = field(metadata=_LABEL)
     margin: Callable[[Any, Hashable], Any]
-    limit: str
-    advice: str
-    describe: Callable[[np.ndarray], str]
+    limit: str = field(metadata=_LABEL)
+    advice: str = field(metadata=_LABEL)
+    describe: Callable[[np.ndarray], str] = field(metadata=_LABEL)
     reference: Callable[[Any], Hashable] = _no_reference
-    error: type[ChartError] = ChartError
+    error: type[ChartError] = field(default=ChartError, metadata=_LABEL)
 
     def outside(self, zs: Any, ref: Hashable) -> np.ndarray:
         """Boolean mask ``(...)`` of saved states ``(..., n)`` outside the chart (or non-finite)."""
