@@ -164,7 +164,10 @@ def run(args: argparse.Namespace) -> int:
         traj = target.integrate(system, z0, t_end, method=method, dt=dt, rtol=rtol, atol=atol,
                                 n_save=args.n_save)
     if args.resume and not saved:
-        raise UsageError("--resume: needs --out FILE.nc (the checkpoint to continue)")
+        if plain or args.out is None or not args.out.lower().endswith(".nc"):
+            raise UsageError("--resume: needs --out FILE.nc (the checkpoint to continue)")
+        raise UsageError(f"--resume: {target.name} runs are not checkpointed (its chart or "
+                         "derived quantities are applied to the whole run); run it again")
     if args.out is not None and not saved:
         try:
             traj.save(args.out)
