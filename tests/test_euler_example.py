@@ -119,7 +119,7 @@ def test_cli_name_and_coordinates_give_the_same_run(capsys):
     assert json.loads(capsys.readouterr().out) == by_name
 
 
-def test_cli_chart_edge_and_option_errors(capsys):
+def test_cli_chart_edge_and_option_errors(capsys, tmp_path):
     rc = cli.main(["simulate", "rigid-body-euler", "--chi0", "1", "0", "0", "--L0", "1", "0",
                    "0", "--t-end", "60", "--n-save", "600"])
     err = capsys.readouterr().err
@@ -132,6 +132,9 @@ def test_cli_chart_edge_and_option_errors(capsys):
         (["simulate", "conduction-chain", "--coordinates", "euler"], "--coordinates: only for "
                                                                      "rigid-body; use --set"),
         (["simulate", "rigid-body-euler", "--set", "theta=1"], "theta"),
+        (["simulate", "rigid-body-euler", "--out", str(tmp_path / "x.nc"), "--resume"],
+         "not checkpointed"),
+        (["simulate", "rigid-body", "--resume"], "--resume: needs --out FILE.nc"),
     ):
         assert cli.main(argv) == 2, argv
         err = capsys.readouterr().err

@@ -152,7 +152,13 @@ def run(args: argparse.Namespace) -> int:
     atol = args.atol if args.atol is not None else target.atol
     system, z0 = target.build(**overrides)
     plain = target.chart is None and not target.derived and target.entropy_casimir
-    if plain and args.out is not None and args.out.lower().endswith(".nc"):
+    to_nc = args.out is not None and args.out.lower().endswith(".nc")
+    if args.resume and not (plain and to_nc):  # before any work
+        if not to_nc:
+            raise UsageError("--resume: needs --out FILE.nc (the checkpoint to continue)")
+        raise UsageError(f"--resume: {target.name} runs are not checkpointed (its chart or "
+                         "derived quantities are applied to the whole run); run it again")
+    if plain and to_nc:
         # checkpointed as it goes: a killed run leaves a valid file marked incomplete
         from ..checkpoint import integrate_checkpointed
 
@@ -163,11 +169,6 @@ def run(args: argparse.Namespace) -> int:
     else:  # as the example declares: its chart, split scheme and derived quantities
         traj = target.integrate(system, z0, t_end, method=method, dt=dt, rtol=rtol, atol=atol,
                                 n_save=args.n_save)
-    if args.resume and not saved:
-        if plain or args.out is None or not args.out.lower().endswith(".nc"):
-            raise UsageError("--resume: needs --out FILE.nc (the checkpoint to continue)")
-        raise UsageError(f"--resume: {target.name} runs are not checkpointed (its chart or "
-                         "derived quantities are applied to the whole run); run it again")
     if args.out is not None and not saved:
         try:
             traj.save(args.out)
