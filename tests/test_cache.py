@@ -161,3 +161,22 @@ def test_bad_cache_bound_is_named(cache, monkeypatch, bad):
     monkeypatch.setenv(_cache.ENV_MAX_MB, bad)
     with pytest.raises(ValueError, match=_cache.ENV_MAX_MB):
         _cache.compiled("toy", _toy([]), (np.ones(3), np.ones(3)), key=0)
+
+
+def test_entry_that_loads_but_cannot_run_is_rebuilt(cache, monkeypatch):
+    calls = []
+    args = (np.arange(3.0), np.full(3, 2.0))
+    _cache.compiled("toy", _toy(calls), args, key=0)
+    (path,) = cache.iterdir()
+    monkeypatch.setattr(_cache, "_memory", {})  # a new process ...
+
+    def broken(*a):  # ... whose stored program deserialises but fails when run
+        raise RuntimeError("NOT_FOUND: Function pad_concatenate_fusion not found")
+
+    monkeypatch.setattr(_cache, "_read", lambda p, n: broken)
+    (out,) = _cache.compiled("toy", _toy(calls), args, key=0)(*args)
+    np.testing.assert_array_equal(np.asarray(out), np.arange(3.0) * 2 + 1)
+    assert calls == [1, 1]  # rebuilt, and the answer came from the rebuilt program
+    assert path.exists()  # and stored again in place of the broken entry
+    (again,) = _cache.compiled("toy", _toy(calls), args, key=0)(*args)
+    assert calls == [1, 1]  # the rebuilt program now serves the process

@@ -58,7 +58,9 @@ ENV_MAX_MB = "METRIPLECTIC_CACHE_MAX_MB"
 #: Default bound of the programs directory, in megabytes (10^6 bytes).
 DEFAULT_MAX_MB = 500.0
 #: Format of the files; part of every key, so a new format never reads an old file.
-FORMAT = b"metriplectic-program-v1\n"
+#: v2: v1 files could hold an executable that JAX's own cache had handed back, stored without
+#: its code (loading it fails with NOT_FOUND); a new format never reads them.
+FORMAT = b"metriplectic-program-v2\n"
 
 _override: bool | None = None
 _memory: dict[tuple[str, bool], Callable] = {}
@@ -412,25 +414,56 @@ def compiled(name: str, build: Callable[[], Callable[..., tuple]], args: tuple[A
     memo = (digest, use_disk)  # a program compiled with the cache off was never stored
     if memo in _memory:
         return _memory[memo]
-    import jax
 
     path = cache_dir() / f"{name}-{digest[:40]}.xla"
     program = _read(path, len(args)) if use_disk else None
-    if program is None:
-        fn = build()
-        # traced the same way whether or not it is stored, so that the two agree (and so that
-        # equinox's trace cache never hands a stored program a check traced with a callback)
-        with _no_host_callbacks():
-            lowered = jax.jit(fn).lower(*args)
-        hits = _jax_cache_hits()
-        program = lowered.compile()
-        # an executable that JAX's own persistent cache (use_jax_cache) handed back serialises
-        # without its code on CPU ("Function ... not found" when the stored copy runs): store
-        # only what was compiled here. The next command then loads it from JAX's cache again.
-        if use_disk and _jax_cache_hits() == hits:
-            n_out = len(jax.tree_util.tree_leaves(lowered.out_info))
-            _write(path, program, len(args), n_out)
+    if program is not None:
+        program = _checked_on_first_call(program, path, memo,
+                                         lambda: _compile(build, args, path, use_disk))
+    else:
+        program = _compile(build, args, path, use_disk)
     _memory[memo] = program
+    return program
+
+
+def _checked_on_first_call(program: Callable, path: Path, memo: tuple,
+                           rebuild: Callable[[], Callable]) -> Callable:
+    """A stored program that fails on its first call (an entry that loads but cannot run) is
+    deleted and rebuilt, and the call answered by the rebuilt program: never an error."""
+    def first_call(*call_args: Any) -> tuple:
+        import jax
+
+        try:
+            out = jax.block_until_ready(program(*call_args))
+        except Exception:
+            with contextlib.suppress(OSError):
+                path.unlink()
+            fresh = rebuild()
+            _memory[memo] = fresh
+            return fresh(*call_args)
+        _memory[memo] = program  # it runs: later calls go straight to it
+        return out
+
+    return first_call
+
+
+def _compile(build: Callable[[], Callable[..., tuple]], args: tuple[Any, ...], path: Path,
+             use_disk: bool) -> Callable:
+    import jax
+
+    fn = build()
+    # traced the same way whether or not it is stored, so that the two agree (and so that
+    # equinox's trace cache never hands a stored program a check traced with a callback)
+    with _no_host_callbacks():
+        lowered = jax.jit(fn).lower(*args)
+    hits = _jax_cache_hits()
+    program = lowered.compile()
+    # an executable that JAX's own persistent cache (use_jax_cache) handed back serialises
+    # without its code on CPU ("Function ... not found" when the stored copy runs): store
+    # only what was compiled here. The next command then loads it from JAX's cache again.
+    if use_disk and _jax_cache_hits() == hits:
+        n_out = len(jax.tree_util.tree_leaves(lowered.out_info))
+        _write(path, program, len(args), n_out)
     return program
 
 
