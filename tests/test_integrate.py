@@ -91,9 +91,8 @@ def test_errors():
         integrate(system, L0, 100.0, max_steps=5)
     with pytest.raises(ValueError, match="dt: the discrete-gradient scheme uses a fixed step"):
         integrate(system, L0, 1.0, method="discrete-gradient")
-    with pytest.raises(ValueError, match="event: supported by the diffrax methods only"):
-        integrate(system, L0, 1.0, method="discrete-gradient", dt=0.1,
-                  event=lambda t, z, s: z[0] > 1)
+    with pytest.raises(ValueError, match="^event: expected a function"):
+        integrate(system, L0, 1.0, method="discrete-gradient", dt=0.1, event=3)
 
 
 # ----------------------------------------------------------------------------- declared traits

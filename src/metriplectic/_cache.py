@@ -265,6 +265,7 @@ def _read(path: Path, n_in: int) -> Callable | None:
         import jax
         from jax.experimental.serialize_executable import deserialize_and_load
 
+        _initialise_lapack()
         in_tree = jax.tree_util.tree_structure((tuple(range(n_in)), {}))
         out_tree = jax.tree_util.tree_structure(tuple(range(header["n_out"])))
         return deserialize_and_load(payload, in_tree, out_tree)
@@ -272,6 +273,22 @@ def _read(path: Path, n_in: int) -> Callable | None:
         with contextlib.suppress(OSError):
             path.unlink()
         return None
+
+
+def _initialise_lapack() -> None:
+    """Register JAX's LAPACK kernels, as lowering a linear-algebra operation would.
+
+    A stored program that solves a dense system (the discrete-gradient LU, an implicit
+    Runge-Kutta Newton step) calls them by name; loaded in a process that has lowered no such
+    operation yet, the names are unbound and running the program crashes the process.
+    """
+    try:
+        from jax._src.lax import linalg
+    except ImportError:  # pragma: no cover - a future JAX without the module
+        return
+    initialise = getattr(linalg, "initialize_lapack", None)
+    if initialise is not None:
+        initialise()
 
 
 def _write(path: Path, program: Any, n_in: int, n_out: int) -> None:

@@ -5,18 +5,25 @@ r"""The driver: :func:`integrate` runs any method of :data:`metriplectic.METHODS
     z(t_0) = z_0, \qquad \dot z = J(z)\nabla H(z) + \zeta G(z) \nabla S(z), \qquad
     t \in [t_0, t_\mathrm{end}],
 
-saving ``n_save + 1`` equally spaced times from :math:`t_0` to :math:`t_\mathrm{end}` inclusive.
-The system, the method and the saving are kept apart: diffrax solvers see the system as a plain
-vector field (``args`` of an :class:`diffrax.ODETerm`), while the discrete-gradient scheme uses
-J, G, H and S directly. A batch of initial conditions ``(B, n)`` is integrated in one vmapped,
-jit-compiled call, on whichever device JAX sees (CPU or GPU) without change.
+saving ``n_save + 1`` equally spaced times from :math:`t_0` to :math:`t_\mathrm{end}` inclusive
+(or chosen observables of the state instead of the states).
+
+One driver: every method is one :func:`diffrax.diffeqsolve` call, compiled once per system,
+shapes and options and kept in the compiled-program cache (:mod:`metriplectic._cache`). The
+Runge-Kutta solvers see the system as a plain vector field (the ``args`` of an
+:class:`diffrax.ODETerm`); the discrete-gradient scheme is the diffrax solver
+:class:`~metriplectic.integrators.dg_solver.DiscreteGradientSolver`, which receives the system
+through the same ``args`` and uses J, G, H and S directly, stepped by
+:class:`diffrax.ConstantStepSize`. Saving, events, progress and errors are therefore the same for
+every method. A batch of initial conditions ``(B, n)`` is integrated in one vmapped, compiled
+call, on whichever device JAX sees (CPU or GPU) without change.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import Any, NamedTuple
 
 import equinox as eqx
 import jax
@@ -61,21 +68,122 @@ class _EventCond(eqx.Module):
         return self.fn(t, y, args)
 
 
-def _diffrax_solve_impl(
-    system: MetriplecticSystem,
-    z0: jax.Array,
-    ts: jax.Array,
-    solver: Any,
-    controller: Any,
-    dt0: Any,
-    max_steps: int,
-    event_fn: Callable | None,
-) -> tuple[jax.Array, jax.Array, jax.Array, dict[str, jax.Array], jax.Array]:
+class _Plan(NamedTuple):
+    """Everything baked into one compiled solve (hashable; the rest are program inputs)."""
+
+    kind: str  # "diffrax" or "discrete-gradient"
+    method: str  # the method's name (the key of a diffrax solver given as an object)
+    max_steps: int
+    event: Callable | None = None
+    observables: tuple[tuple[str, Callable], ...] = ()
+    save_states: bool = True
+    progress: bool = False
+    # diffrax solvers
+    info: Method | None = None
+    solver: Any = None  # a diffrax solver instance given by the caller, else None
+    rtol: float = DEFAULT_RTOL
+    atol: float = DEFAULT_ATOL
+    adaptive: bool = True
+    dt0: float | None = None
+    # the discrete-gradient scheme
+    save_every: int = 1
+    linear: Any = None
+    enforce: bool = True
+
+    def key(self) -> dict[str, Any]:
+        from . import _cache
+
+        key: dict[str, Any] = {
+            "kind": self.kind, "method": self.method, "max_steps": self.max_steps,
+            "event": None if self.event is None else _cache.identity(self.event),
+            "observables": [[name, _cache.identity(fn)] for name, fn in self.observables],
+            "save_states": self.save_states, "progress": self.progress,
+        }
+        if self.kind == "diffrax":
+            key.update(rtol=self.rtol, atol=self.atol, adaptive=self.adaptive, dt0=self.dt0,
+                       solver=None if self.solver is None else _cache.identity(self.solver))
+        else:
+            key.update(save_every=self.save_every, linear=list(self.linear),
+                       enforce=self.enforce)
+        return key
+
+
+class _Solved(NamedTuple):
+    """Host arrays of one solve: rows (times ``ts``), counters, and what was saved."""
+
+    ts: np.ndarray
+    failed: np.ndarray
+    steps: np.ndarray
+    accepted: np.ndarray
+    rejected: np.ndarray
+    t_final: np.ndarray
+    z: np.ndarray | None
+    H: np.ndarray
+    S: np.ndarray
+    observables: dict[str, np.ndarray]
+    dg: dict[str, np.ndarray] | None
+
+
+def _build_solver(plan: _Plan, dyn: tuple) -> tuple[Any, Any, Any]:
+    """(solver, step-size controller, dt0) inside the traced program."""
     import diffrax
 
-    event = None if event_fn is None else diffrax.Event(_EventCond(event_fn))
+    if plan.kind == "discrete-gradient":
+        from .integrators.dg_solver import DiscreteGradientSolver
 
-    def one(y0: jax.Array) -> Any:
+        dt, tol, max_newton = dyn
+        solver = DiscreteGradientSolver(dt=dt, newton_tol=tol, max_newton=max_newton,
+                                        linear=plan.linear, enforce=plan.enforce)
+        return solver, diffrax.ConstantStepSize(), dt
+    if plan.solver is not None:
+        solver = plan.solver
+        if plan.adaptive:
+            controller = diffrax.PIDController(rtol=plan.rtol, atol=plan.atol)
+        else:
+            controller = diffrax.ConstantStepSize()
+        return solver, controller, plan.dt0
+    assert plan.info is not None
+    solver, controller = _solver_and_controller(plan.info, plan.rtol, plan.atol, plan.adaptive)
+    return solver, controller, plan.dt0
+
+
+def _solve_impl(system: MetriplecticSystem, z0: jax.Array, ts: jax.Array, dyn: tuple,
+                plan: _Plan) -> tuple:
+    """One :func:`diffrax.diffeqsolve` per initial condition (vmapped over a batch).
+
+    Returns the flat tuple ``(ts, failed, steps, accepted, rejected, t_final, [z], H, S,
+    *observables, *solver counters)`` (see :func:`_solve`).
+    """
+    import diffrax
+
+    solver, controller, dt0 = _build_solver(plan, dyn)
+    event = None if plan.event is None else diffrax.Event(_EventCond(plan.event))
+    observables = plan.observables
+    fields_only = not observables and plan.save_states
+
+    def save(t: Any, y: jax.Array, args: MetriplecticSystem) -> Any:
+        if fields_only:
+            return y
+        out: dict[str, jax.Array] = {}
+        if plan.save_states:
+            out["z"] = y
+        else:  # H and S per row, the state itself is not kept
+            out["H"] = args.H(y)
+            out["S"] = args.S(y)
+        structured = args.unravel(y)
+        for name, fn in observables:
+            out["obs:" + name] = jnp.asarray(fn(structured), dtype=jnp.float64)
+        return out
+
+    dg = plan.kind == "discrete-gradient"
+    if dg:
+        saveat = diffrax.SaveAt(t0=True, steps=plan.save_every, t1=True, fn=save,
+                                solver_state=True)
+    else:
+        saveat = diffrax.SaveAt(ts=ts, t1=True, fn=save)
+    progress = diffrax.TextProgressMeter() if plan.progress else diffrax.NoProgressMeter()
+
+    def one(y0: jax.Array) -> tuple:
         sol = diffrax.diffeqsolve(
             diffrax.ODETerm(_rhs),
             solver,
@@ -84,28 +192,40 @@ def _diffrax_solve_impl(
             dt0=dt0,
             y0=y0,
             args=system,
-            saveat=diffrax.SaveAt(ts=ts, t1=True),
+            saveat=saveat,
             stepsize_controller=controller,
-            max_steps=max_steps,
+            max_steps=plan.max_steps,
             event=event,
             throw=False,
+            progress_meter=progress,
         )
-        stats = {
-            "steps": sol.stats["num_steps"],
-            "accepted_steps": sol.stats["num_accepted_steps"],
-            "rejected_steps": sol.stats["num_rejected_steps"],
-        }
         ok = (sol.result == diffrax.RESULTS.successful) | (
             sol.result == diffrax.RESULTS.event_occurred
         )
         # with an event, diffrax compacts the saved rows: those before the stop, then the state
         # at the stop, then inf; sol.ts holds the actual time of every row
         t_final = jnp.max(jnp.where(jnp.isfinite(sol.ts), sol.ts, -jnp.inf))
-        return sol.ys, sol.ts, ~ok, stats, t_final
+        ys = sol.ys if not fields_only else {"z": sol.ys}
+        out = [sol.ts, ~ok, sol.stats["num_steps"], sol.stats["num_accepted_steps"],
+               sol.stats["num_rejected_steps"], t_final]
+        if plan.save_states:
+            out += [ys["z"], system.H(ys["z"]), system.S(ys["z"])]
+        else:
+            out += [ys["H"], ys["S"]]
+        out += [ys["obs:" + name] for name, _ in observables]
+        if dg:
+            out += [sol.solver_state[k] for k in _DG_COUNTERS]
+        return tuple(out)
 
     if z0.ndim == 1:
         return one(z0)
     return jax.vmap(one)(z0)
+
+
+#: The discrete-gradient solver's counters, in the order the compiled solve returns them.
+_DG_COUNTERS = ("step", "iterations", "iterations_max", "krylov", "krylov_max", "residual_max",
+                "stagnated", "fail_step", "fail_status", "fail_residual", "fail_correction",
+                "fail_iterations")
 
 
 def _solver_and_controller(info: Method, rtol: float, atol: float, adaptive: bool) -> tuple:
@@ -126,46 +246,89 @@ def _solver_and_controller(info: Method, rtol: float, atol: float, adaptive: boo
     return solver, controller
 
 
-def _cached_diffrax_solve(
-    system: MetriplecticSystem, z0: np.ndarray, ts: np.ndarray, info: Method, rtol: float,
-    atol: float, adaptive: bool, dt: float | None, max_steps: int, event: Callable | None,
-) -> tuple:
-    """The solve as one compiled program of flat arrays, kept in the compiled-program cache.
+def _solve(system: MetriplecticSystem, z0: np.ndarray, ts: np.ndarray, plan: _Plan,
+           dyn: tuple = ()) -> _Solved:
+    """The one driver: every method is one compiled :func:`diffrax.diffeqsolve` program.
 
-    A repeated call (same system functions, shapes, method and options, in this process or a
-    later one) loads the executable instead of importing diffrax, tracing and compiling; see
-    :mod:`metriplectic._cache`. Returns ``(ys, ts_out, failed, steps, accepted, rejected,
-    t_final, H(ys), S(ys))``.
+    ``ts``: the save times of a diffrax method, or ``[t0, t_end]`` for the discrete-gradient
+    scheme (which saves every ``plan.save_every``-th step); ``dyn``: the scheme's ``(dt,
+    newton_tol, max_newton)``. The program takes flat arrays (the system's parameters, ``z0``,
+    ``ts``, ``dyn``) and is kept in the compiled-program cache: a repeated call (same system
+    functions, shapes, method and options, in this process or a later one) loads the executable
+    instead of importing diffrax, tracing and compiling; see :mod:`metriplectic._cache`.
     """
     from . import _cache
 
     dynamic, static = eqx.partition(system, eqx.is_array)
     leaves, treedef = jax.tree_util.tree_flatten(dynamic)
-    args = (*(jnp.asarray(leaf) for leaf in leaves), jnp.asarray(z0), jnp.asarray(ts))
+    n_leaves = len(leaves)
+    args = (*(jnp.asarray(leaf) for leaf in leaves), jnp.asarray(z0), jnp.asarray(ts),
+            *(jnp.asarray(d) for d in dyn))
 
     def build() -> Callable[..., tuple]:
-        solver, controller = _solver_and_controller(info, rtol, atol, adaptive)
-
         def program(*flat: jax.Array) -> tuple:
-            *values, z0_, ts_ = flat
-            sys_ = eqx.combine(jax.tree_util.tree_unflatten(treedef, values), static)
-            ys, ts_out, failed, stats, t_final = _diffrax_solve_impl(
-                sys_, z0_, ts_, solver, controller, dt, max_steps, event
-            )
-            return (ys, ts_out, failed, stats["steps"], stats["accepted_steps"],
-                    stats["rejected_steps"], t_final, sys_.H(ys), sys_.S(ys))
+            values = flat[:n_leaves]
+            z0_, ts_ = flat[n_leaves], flat[n_leaves + 1]
+            sys_ = eqx.combine(jax.tree_util.tree_unflatten(treedef, list(values)), static)
+            return _solve_impl(sys_, z0_, ts_, tuple(flat[n_leaves + 2:]), plan)
 
         return program
 
-    key = {"system": _cache.identity(static), "method": info.name, "rtol": rtol, "atol": atol,
-           "adaptive": adaptive, "dt0": dt, "max_steps": max_steps,
-           "event": None if event is None else _cache.identity(event)}
-    return _cache.compiled("diffrax-solve", build, args, key)(*args)
+    key = {"system": _cache.identity(static), **plan.key()}
+    name = "diffrax-solve" if plan.kind == "diffrax" else "dg-solve"
+    out = [np.asarray(a) for a in _cache.compiled(name, build, args, key)(*args)]
+    ts_out, failed, steps, accepted, rejected, t_final = out[:6]
+    rest = out[6:]
+    z = None
+    if plan.save_states:
+        z, rest = rest[0], rest[1:]
+    H, S = rest[0], rest[1]
+    rest = rest[2:]
+    obs = {name_: rest[i] for i, (name_, _) in enumerate(plan.observables)}
+    rest = rest[len(plan.observables):]
+    dg = dict(zip(_DG_COUNTERS, rest)) if plan.kind == "discrete-gradient" else None
+    return _Solved(ts_out, failed, steps, accepted, rejected, t_final, z, H, S, obs, dg)
 
 
-@eqx.filter_jit
-def _energy_entropy(system: MetriplecticSystem, zs: jax.Array) -> tuple[jax.Array, jax.Array]:
-    return system.H(zs), system.S(zs)
+def _cut_rows(solved: _Solved, ts: np.ndarray, event: bool, t_end: float, batched: bool,
+              drop_last: bool) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray | None]:
+    """The saved rows on the grid ``ts``: ``(times, {"z", "H", "S", "obs:NAME"}, z_end)``.
+
+    Without an event every row is kept (``drop_last``: the diffrax methods' extra row at
+    ``t1``). With one, a single run keeps its rows up to the stop (the stop included); a batch
+    keeps the grid and marks rows past a member's stop NaN.
+    """
+    series = {"H": solved.H, "S": solved.S,
+              **{"obs:" + k: v for k, v in solved.observables.items()}}
+    if solved.z is not None:
+        series["z"] = solved.z
+    ts_out = solved.ts
+    if not event:
+        if drop_last:  # the last row repeats the state at t_end (SaveAt t1)
+            last = {k: v[(slice(None),) * (1 if batched else 0) + (-1,)] for k, v in
+                    series.items()}
+            series = {k: v[(slice(None),) * (1 if batched else 0) + (slice(0, -1),)]
+                      for k, v in series.items()}
+        else:
+            last = {k: v[(slice(None),) * (1 if batched else 0) + (-1,)] for k, v in
+                    series.items()}
+        return ts, series, last.get("z")
+    if not batched:
+        keep = np.isfinite(ts_out)
+        times = ts_out[keep]
+        times, first = np.unique(times, return_index=True)  # an event on a save time repeats
+        series = {k: v[keep][first] for k, v in series.items()}
+        z_end = series["z"][-1] if "z" in series else None
+        return times, series, z_end
+    n_grid = ts.shape[0]
+    on_grid = np.isclose(ts_out[:, :n_grid], ts[None, :], rtol=0, atol=1e-12 * max(1, t_end))
+    last = np.argmax(np.where(np.isfinite(ts_out), ts_out, -np.inf), axis=1)
+    out = {}
+    for k, v in series.items():
+        mask = on_grid.reshape(on_grid.shape + (1,) * (v.ndim - 2))
+        out[k] = np.where(mask, v[:, :n_grid], np.nan)
+    z_end = solved.z[np.arange(solved.z.shape[0]), last] if solved.z is not None else None
+    return ts, out, z_end
 
 
 def _positive_finite(name: str, value: Any) -> float:
@@ -198,8 +361,17 @@ def integrate(
     max_steps: int = DEFAULT_MAX_STEPS,
     event: Callable[[Any, jax.Array, MetriplecticSystem], Any] | None = None,
     adaptive: bool | None = None,
+    observables: Mapping[str, Callable[[Any], Any]] | None = None,
+    save_states: bool = True,
+    progress: bool = False,
 ) -> Trajectory:
     r"""Integrate ``system`` from ``z0`` at ``t0`` to ``t_end``.
+
+    Every method runs through one driver: a single :func:`diffrax.diffeqsolve` call per run (one
+    compiled program, vmapped over a batch), with the same saving, events, progress and errors.
+    The discrete-gradient scheme is a diffrax solver there
+    (:class:`~metriplectic.integrators.dg_solver.DiscreteGradientSolver`, fixed step by
+    :class:`diffrax.ConstantStepSize`).
 
     Parameters
     ----------
@@ -212,8 +384,9 @@ def integrate(
     method:
         A name in :data:`metriplectic.METHODS`: ``"dopri8"`` (default), ``"tsit5"``,
         ``"dopri5"``, ``"kvaerno5"`` (implicit, for stiff systems) or ``"discrete-gradient"``;
-        or a configured :class:`metriplectic.DiscreteGradient` (Newton tolerance, linear solver,
-        Strang split).
+        a configured :class:`metriplectic.DiscreteGradient` (Newton tolerance, linear solver,
+        Strang split); or any diffrax solver object, e.g. ``diffrax.Tsit5()`` (adaptive with
+        ``rtol``/``atol`` unless ``adaptive=False``, then stepped with ``dt``).
     dt:
         Fixed step. Required by the discrete-gradient scheme (``(t_end - t0)/dt`` must be an
         integer multiple of ``n_save``); for the diffrax solvers it is the initial step of the
@@ -229,26 +402,51 @@ def integrate(
         ``False`` runs an adaptive diffrax method with the constant step ``dt`` instead (used to
         measure its order); default: the method's declared ``adaptive``.
     event:
-        Optional ``(t, z, system) -> bool`` (JAX-traceable). The diffrax solvers stop at the end
-        of the first step where it is true; ``stats["t_final"]`` holds that time and the
-        trajectory is cut there (in a batch, rows past a member's stop are NaN).
+        Optional ``(t, z, system) -> bool`` (JAX-traceable). Every method, the
+        discrete-gradient scheme included, stops at the end of the first step where it is true;
+        ``stats["t_final"]`` holds that time and the trajectory is cut there (in a batch, rows
+        past a member's stop are NaN).
+    observables:
+        Optional ``{name: fn}``, ``fn(z) -> array`` of the structured state (the array or dict
+        of arrays of :meth:`~metriplectic.MetriplecticSystem.unravel`), JAX-traceable: moments,
+        energies, profiles. Their time series are saved as ``Trajectory.observables[name]``,
+        shape ``(T, *shape)`` (``(B, T, *shape)`` for a batch).
+    save_states:
+        ``False`` keeps no states: the trajectory carries the observables, ``H`` and ``S`` only
+        (``Trajectory.z`` is ``None``), and no ``(n_save + 1, n)`` array is allocated, which is
+        what a run of 10^6 components needs.
+    progress:
+        Print diffrax's text progress meter while the solve runs.
 
     Returns
     -------
     Trajectory
-        Times, states, energy and entropy along the path, and solver statistics.
+        Times, states (or observables), energy and entropy along the path, and solver
+        statistics.
+
+    Raises
+    ------
+    ValueError
+        Bad input (one line naming the parameter).
+    IntegrationError
+        A diffrax method that could not reach ``t_end``.
+    NewtonConvergenceError
+        A discrete-gradient step whose Newton iteration failed (step, time, residual, advice).
     """
     if not isinstance(system, MetriplecticSystem):
         raise TypeError(f"system: expected a MetriplecticSystem; got {type(system).__name__}")
     from .integrators.discrete_gradient import DiscreteGradient
 
     dg_config = None
+    solver_obj = None
     if isinstance(method, DiscreteGradient):
         dg_config, method = method, "discrete-gradient"
     elif not isinstance(method, str):
-        raise TypeError(f"method: expected a method name or metriplectic.DiscreteGradient(...); "
-                        f"got {type(method).__name__}")
-    info: Method = get_method(method)
+        solver_obj = _diffrax_solver(method)
+    if solver_obj is not None:
+        info = _solver_info(solver_obj)
+    else:
+        info = get_method(method)
     if info.family == "discrete-gradient" and dg_config is None:
         dg_config = DiscreteGradient()
     z0 = system.check_state(z0, "z0")
@@ -262,25 +460,93 @@ def integrate(
         raise ValueError(f"n_save: expected a positive integer; got {n_save!r}")
     if dt is not None:
         dt = _positive_finite("dt", dt)
+    obs = _check_observables(system, z0, observables)
+    if not isinstance(save_states, bool):
+        raise ValueError(f"save_states: expected True or False; got {save_states!r}")
+    if event is not None and not callable(event):
+        raise ValueError(f"event: expected a function (t, z, system) -> bool; got {event!r}")
     f0 = _check_initial_values(system, z0)
     if info.family != "discrete-gradient" and not info.implicit and adaptive is not False:
         _check_explicit_rate(system, z0, f0, t0, t_end, int(max_steps))
+    options = {"event": event, "observables": obs, "save_states": save_states,
+               "progress": bool(progress)}
 
     if info.family == "discrete-gradient":
-        if event is not None:
-            raise ValueError("event: supported by the diffrax methods only; the discrete-gradient"
-                             " scheme runs a fixed number of steps (choose t_end instead)")
-        traj = _integrate_dg(system, z0, t0, t_end, dt, n_save, info, dg_config)
-    else:
-        n_save = DEFAULT_N_SAVE if n_save is None else int(n_save)
-        if adaptive is None:
-            adaptive = info.adaptive
-        if not adaptive and dt is None:
-            raise ValueError(f"dt: a fixed-step run of {info.name} needs dt")
-        traj = _integrate_diffrax(
-            system, z0, t0, t_end, info, dt, rtol, atol, n_save, max_steps, event, adaptive
-        )
-    return traj
+        return _integrate_dg(system, z0, t0, t_end, dt, n_save, info, dg_config, options)
+    n_save = DEFAULT_N_SAVE if n_save is None else int(n_save)
+    if adaptive is None:
+        adaptive = info.adaptive
+    if not adaptive and dt is None:
+        raise ValueError(f"dt: a fixed-step run of {info.name} needs dt")
+    return _integrate_diffrax(system, z0, t0, t_end, info, dt, rtol, atol, n_save, max_steps,
+                              bool(adaptive), solver_obj, options)
+
+
+#: Names a trajectory uses itself (observables may not take them).
+_RESERVED = frozenset({"time", "ic", "energy", "entropy", "state", "component"})
+
+
+def _check_observables(system: MetriplecticSystem, z0: np.ndarray,
+                       observables: Any) -> tuple[tuple[str, Callable], ...]:
+    """``{name: fn}`` as a tuple of pairs; names must be identifiers not used otherwise."""
+    if observables is None:
+        return ()
+    if not isinstance(observables, Mapping):
+        raise ValueError(f"observables: expected a dict {{name: fn(z) -> array}}; "
+                         f"got {type(observables).__name__}")
+    fields = {k for k, _ in system.layout.fields}
+    out = []
+    for name, fn in observables.items():
+        if not isinstance(name, str) or not name.isidentifier() or name in _RESERVED | fields:
+            raise ValueError(
+                f"observables: names must be identifiers other than "
+                f"{sorted(_RESERVED | fields)}; got {name!r}")
+        if not callable(fn):
+            raise ValueError(f"observables: {name!r} must be a function fn(z) -> array; "
+                             f"got {fn!r}")
+        try:
+            shape = jax.eval_shape(lambda y, f=fn: jnp.asarray(f(system.unravel(y))),
+                                   jax.ShapeDtypeStruct((system.dim,), jnp.float64))
+        except Exception as exc:  # noqa: BLE001 - a user function: name it, keep one line
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ValueError(f"observables: {name!r} cannot be traced on a state of "
+                             f"{system.layout.describe()}: {first}") from None
+        if not jnp.issubdtype(shape.dtype, jnp.number):
+            raise ValueError(f"observables: {name!r} must return numbers; got {shape.dtype}")
+        out.append((name, fn))
+    return tuple(out)
+
+
+def _diffrax_solver(method: Any) -> Any:
+    """A diffrax solver object given as ``method``; anything else is a one-line error."""
+    try:
+        import diffrax
+    except ImportError:  # pragma: no cover - a declared dependency
+        diffrax = None
+    if diffrax is not None and isinstance(method, diffrax.AbstractSolver):
+        return method
+    raise TypeError(f"method: expected a method name, metriplectic.DiscreteGradient(...) or a "
+                    f"diffrax solver (e.g. diffrax.Tsit5()); got {type(method).__name__}")
+
+
+def _solver_info(solver: Any) -> Method:
+    """Declared properties of a diffrax solver object, from the solver itself."""
+    import diffrax
+
+    from .integrators.dg_solver import DiscreteGradientSolver
+
+    if isinstance(solver, DiscreteGradientSolver):
+        raise TypeError("method: give the discrete-gradient scheme as "
+                        "metriplectic.DiscreteGradient(...) (its step is set by dt)")
+    implicit = isinstance(solver, diffrax.AbstractImplicitSolver)
+    adaptive = isinstance(solver, diffrax.AbstractAdaptiveSolver)
+    try:
+        order = int(solver.order(None) or 0)
+    except Exception:  # noqa: BLE001 - an order that needs the terms
+        order = 0
+    name = type(solver).__name__
+    return Method(name.lower(), "diffrax", order, adaptive, implicit, False, False,
+                  f"diffrax.{name} (given as an object)")
 
 
 def _initial_values(system: MetriplecticSystem, z0: jax.Array) -> tuple:
@@ -338,24 +604,25 @@ def _integrate_diffrax(
     atol: float | None,
     n_save: int,
     max_steps: int,
-    event: Callable | None,
-    adaptive: bool = True,
+    adaptive: bool,
+    solver_obj: Any,
+    options: dict[str, Any],
 ) -> Trajectory:
     rtol = DEFAULT_RTOL if rtol is None else _positive_finite("rtol", rtol)
     atol = DEFAULT_ATOL if atol is None else _positive_finite("atol", atol)
     if int(max_steps) != max_steps or max_steps < 1:
         raise ValueError(f"max_steps: expected a positive integer; got {max_steps!r}")
     ts = _save_times(t0, t_end, n_save)
-    ys, ts_out, failed, steps, accepted, rejected, t_final, H_all, S_all = (
-        np.asarray(a) for a in _cached_diffrax_solve(
-            system, z0, ts, info, rtol, atol, bool(adaptive), dt, int(max_steps), event
-        )
-    )
-    stats = {"steps": steps, "accepted_steps": accepted, "rejected_steps": rejected}
-    if np.any(failed):
-        idx = int(np.argmax(np.atleast_1d(failed)))
-        t_stop = float(np.atleast_1d(t_final)[idx])
-        steps = int(np.atleast_1d(stats["steps"])[idx])
+    event = options["event"]
+    plan = _Plan(kind="diffrax", method=info.name, max_steps=int(max_steps), event=event,
+                 observables=options["observables"], save_states=options["save_states"],
+                 progress=options["progress"], info=info if solver_obj is None else None,
+                 solver=solver_obj, rtol=rtol, atol=atol, adaptive=adaptive, dt0=dt)
+    solved = _solve(system, z0, ts, plan)
+    if np.any(solved.failed):
+        idx = int(np.argmax(np.atleast_1d(solved.failed)))
+        t_stop = float(np.atleast_1d(solved.t_final)[idx])
+        steps = int(np.atleast_1d(solved.steps)[idx])
         hint = (
             f"increase max_steps (now {max_steps}), loosen rtol, or use an implicit method "
             "(kvaerno5) if the system is stiff"
@@ -365,64 +632,43 @@ def _integrate_diffrax(
             f"{info.name} stopped at t={t_stop:.6g} before t_end={t_end:.6g} after {steps} steps"
             f" (initial condition {idx}): {hint}"
         )
-    ts_out = np.asarray(ts_out)
-    if event is None:
-        zs = ys[..., :-1, :]  # the last row repeats the state at t_end (SaveAt t1)
-        z_end = ys[..., -1, :]
-    elif z0.ndim == 1:
-        keep = np.isfinite(ts_out)
-        ts, zs = ts_out[keep], ys[keep]
-        ts, first = np.unique(ts, return_index=True)  # an event on a save time repeats it
-        zs = zs[first]
-        z_end = zs[-1]
-    else:
-        on_grid = np.isclose(ts_out[:, :-1], ts[None, :], rtol=0, atol=1e-12 * max(1, t_end))
-        zs = np.where(on_grid[..., None], ys[:, :-1, :], np.nan)
-        last = np.argmax(np.where(np.isfinite(ts_out), ts_out, -np.inf), axis=1)
-        z_end = ys[np.arange(ys.shape[0]), last]
-    if event is None:  # evaluated inside the compiled solve
-        H, S = H_all[..., :-1], S_all[..., :-1]
-    else:
-        H, S = _energy_entropy(system, jnp.asarray(np.nan_to_num(zs)))
-        H = np.where(np.isnan(zs[..., 0]), np.nan, H)
-        S = np.where(np.isnan(zs[..., 0]), np.nan, S)
+    times, series, z_end = _cut_rows(solved, ts, event is not None, t_end, z0.ndim == 2,
+                                     drop_last=True)
     out_stats: dict[str, Any] = {
-        "steps": stats["steps"].tolist(),
-        "accepted_steps": stats["accepted_steps"].tolist(),
-        "rejected_steps": stats["rejected_steps"].tolist(),
+        "steps": solved.steps.tolist(),
+        "accepted_steps": solved.accepted.tolist(),
+        "rejected_steps": solved.rejected.tolist(),
         "rtol": rtol,
         "atol": atol,
-        "t_final": t_final.tolist(),
+        "t_final": solved.t_final.tolist(),
     }
     if info.rhs_per_step is not None:
         # every attempted step costs the tableau's new stages (FSAL), plus the first evaluation
-        out_stats["rhs_evaluations"] = (info.rhs_per_step * stats["steps"] + 1).tolist()
+        out_stats["rhs_evaluations"] = (info.rhs_per_step * solved.steps + 1).tolist()
     else:
         # an implicit solver's evaluations depend on its Newton iterations, which diffrax does
         # not report; say so rather than guess
         out_stats["rhs_evaluations"] = None
         out_stats["rhs_evaluations_note"] = "not reported by diffrax for implicit solvers"
-
-    if event is not None:
+    if event is not None and z_end is not None:
         out_stats["z_final"] = z_end.tolist()
-    return _trajectory(system, info, ts, zs, H, S, out_stats)
+    return _trajectory(system, info.name, times, series, out_stats)
 
 
-def _trajectory(
-    system: MetriplecticSystem, info: Method, ts: np.ndarray, zs: np.ndarray, H: Any, S: Any,
-    stats: dict[str, Any],
-) -> Trajectory:
+def _trajectory(system: MetriplecticSystem, method: str, ts: np.ndarray,
+                series: dict[str, np.ndarray], stats: dict[str, Any]) -> Trajectory:
     return Trajectory(
         t=ts,
-        z=zs,
-        energy=np.asarray(H),
-        entropy=np.asarray(S),
+        z=series.get("z"),
+        energy=np.asarray(series["H"]),
+        entropy=np.asarray(series["S"]),
         names=system.names,
         layout=system.layout,
-        method=info.name,
+        method=method,
         system=system.name,
         params={k: np.asarray(v).tolist() for k, v in system.params.items()},
         stats=stats,
+        observables={k[4:]: v for k, v in series.items() if k.startswith("obs:")},
     )
 
 
@@ -434,11 +680,10 @@ def _integrate_dg(
     dt: float | None,
     n_save: int | None,
     info: Method,
-    config: Any = None,
+    config: Any,
+    options: dict[str, Any],
 ) -> Trajectory:
     from .integrators import discrete_gradient
-
-    config = discrete_gradient.DiscreteGradient() if config is None else config
 
     if dt is None:
         raise ValueError(
@@ -461,17 +706,26 @@ def _integrate_dg(
             f"got {n_save}, nearest valid {near}"
         )
     dt_exact = (t_end - t0) / n_steps
-    res = discrete_gradient.solve(
-        system, z0, t0=t0, dt=dt_exact, n_steps=n_steps, save_every=n_steps // n_save,
-        **config.options(),
+    save_every = n_steps // n_save
+    cfg = discrete_gradient._Config.make(**config.options())
+    event = options["event"]
+    run = discrete_gradient.run_scheme(
+        system, z0, t0, dt_exact, n_steps, save_every, cfg, event=event,
+        observables=options["observables"], save_states=options["save_states"],
+        progress=options["progress"],
     )
-    zs = np.asarray(res.zs)
-    ts = np.asarray(res.ts)
+    ts = t0 + dt_exact * save_every * np.arange(n_save + 1, dtype=np.float64)
     ts[-1] = t_end
-    H, S = _energy_entropy(system, jnp.asarray(zs))
+    solved = run.solved
+    times, series, z_end = _cut_rows(solved, ts, event is not None, t_end, z0.ndim == 2,
+                                     drop_last=False)
+    if event is None:
+        times = ts
     stats = {k: (np.asarray(v).tolist() if not isinstance(v, (int, float)) else v)
-             for k, v in dict(res.stats).items()}
+             for k, v in dict(run.stats).items()}
     stats["dt"] = dt_exact
-    traj = _trajectory(system, info, ts, zs, H, S, stats)
-    traj.method = config.name
-    return traj
+    if event is not None:
+        stats["t_final"] = solved.t_final.tolist()
+        if z_end is not None:
+            stats["z_final"] = z_end.tolist()
+    return _trajectory(system, config.name, times, series, stats)

@@ -3,7 +3,11 @@ r"""The result of an integration: times, states, energy and entropy along the pa
 A :class:`Trajectory` holds
 
 * ``t``: saved times, shape ``(T,)``;
-* ``z``: states, shape ``(T, n)`` for one initial condition or ``(B, T, n)`` for a batch;
+* ``z``: states, shape ``(T, n)`` for one initial condition or ``(B, T, n)`` for a batch
+  (``None`` for a run with ``save_states=False``);
+* ``observables``: time series of the run's observables by name, shape ``(T, *shape)`` or
+  ``(B, T, *shape)``; in NetCDF each is a variable with dims (``ic``,) ``time`` and
+  ``NAME_dim0``, ...;
 * ``energy``, ``entropy``: :math:`H(z(t))` and :math:`S(z(t))`, shape ``(T,)`` or ``(B, T)``;
 * ``names``: component names of a flat named state (``None`` for shaped and dict states, whose
   structure is in ``layout``: :meth:`Trajectory.field` gives one field with its own shape, and
@@ -53,7 +57,7 @@ class Trajectory:
     """Times, states, energy and entropy of one integration (or a batch of them)."""
 
     t: np.ndarray
-    z: np.ndarray
+    z: np.ndarray | None
     energy: np.ndarray
     entropy: np.ndarray
     names: tuple[str, ...] | None
@@ -63,6 +67,7 @@ class Trajectory:
     stats: dict[str, Any] = field(default_factory=dict)
     extras: dict[str, np.ndarray] = field(default_factory=dict)
     layout: StateLayout | None = None
+    observables: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.layout is None:
@@ -81,18 +86,24 @@ class Trajectory:
         keys = [k for k, _ in self.layout.fields]
         if name not in keys:
             raise KeyError(f"field: unknown {name!r}; valid: {keys}")
-        out = self.layout.unravel_numpy(self.z)
+        out = self.layout.unravel_numpy(self._states())
         return out if self.layout.kind != "fields" else out[name]
 
     @property
     def batched(self) -> bool:
         """True when ``z`` holds several initial conditions, shape ``(B, T, n)``."""
-        return self.z.ndim == 3
+        return np.ndim(self.energy) == 2
+
+    def _states(self) -> np.ndarray:
+        if self.z is None:
+            raise ValueError("z: this run kept no states (save_states=False); its observables "
+                             f"are {sorted(self.observables)}")
+        return self.z
 
     @property
     def z_final(self) -> np.ndarray:
         """Last saved state(s)."""
-        return self.z[..., -1, :]
+        return self._states()[..., -1, :]
 
     def component(self, name: str) -> np.ndarray:
         """Time series of one named component."""
@@ -101,7 +112,7 @@ class Trajectory:
                            f"one of {[k for k, _ in self.layout.fields]}")
         if name not in self.names:
             raise KeyError(f"component: unknown {name!r}; valid: {list(self.names)}")
-        return self.z[..., self.names.index(name)]
+        return self._states()[..., self.names.index(name)]
 
     def energy_error(self) -> np.ndarray:
         r"""Relative energy error :math:`|H(t) - H(0)| / |H(0)|` (absolute where :math:`H(0)=0`)."""
@@ -123,6 +134,8 @@ class Trajectory:
             "params": self.params,
             "stats": self.stats,
         }
+        if self.observables:
+            out["observables"] = self.observables
         for key, value in self.extras.items():
             out[key] = value
         return _jsonable(out)
@@ -142,7 +155,9 @@ class Trajectory:
             "entropy": (dims_scalar, self.entropy),
         }
         coords: dict[str, Any] = {"time": self.t}
-        if self.layout.kind == "names":
+        if self.z is None:
+            pass
+        elif self.layout.kind == "names":
             data_vars["state"] = (dims_scalar + ("component",), self.z)
             coords["component"] = list(self.names or ())
         else:
@@ -151,6 +166,10 @@ class Trajectory:
             parts = parts if self.layout.kind == "fields" else {"state": parts}
             for (key, _), dims in zip(self.layout.fields, self.layout.dims):
                 data_vars[key] = (dims_scalar + dims, parts[key])
+        for key, value in self.observables.items():
+            value = np.asarray(value)
+            own = tuple(f"{key}_dim{i}" for i in range(value.ndim - len(dims_scalar)))
+            data_vars[key] = (dims_scalar + own, value)
         for key, value in self.extras.items():
             value = np.asarray(value)
             if value.shape[: len(dims_scalar)] == self.energy.shape:
@@ -163,6 +182,8 @@ class Trajectory:
             "stats_json": json.dumps(_jsonable(self.stats)),
             "conventions": "dz/dt = J grad H + zeta G grad S, zeta G positive semi-definite",
             "layout_json": json.dumps(_layout_to_json(self.layout)),
+            "observables_json": json.dumps(sorted(self.observables)),
+            "states_saved": int(self.z is not None),
         }
         for key, value in self.params.items():
             arr = np.asarray(value, dtype=float)
@@ -175,6 +196,9 @@ class Trajectory:
         w = csv.writer(buf)
         if self.names is None:
             raise ValueError("out: CSV holds flat named states only; save a shaped state as .nc")
+        if self.z is None:
+            raise ValueError("out: CSV holds states; a run without states (save_states=False) "
+                             "is saved as .nc")
         header = (["ic"] if self.batched else []) + ["t", *self.names, "energy", "entropy"]
         w.writerow(header)
         zs = self.z if self.batched else self.z[None]
@@ -211,7 +235,12 @@ class Trajectory:
             ds = ds.load()
         layout = _layout_from_json(json.loads(ds.attrs.get("layout_json", "null")), ds)
         batched = "ic" in ds["energy"].dims
-        if layout.kind == "names":
+        observables = {k: np.asarray(ds[k].values)
+                       for k in json.loads(ds.attrs.get("observables_json", "[]"))}
+        z: np.ndarray | None
+        if not int(ds.attrs.get("states_saved", 1)):
+            z = None
+        elif layout.kind == "names":
             z = np.asarray(ds["state"].values, dtype=float)
         else:
             parts = {k: np.asarray(ds[k].values, dtype=float) for k, _ in layout.fields}
@@ -229,6 +258,7 @@ class Trajectory:
             params=json.loads(ds.attrs.get("params_json", "{}")),
             stats=json.loads(ds.attrs.get("stats_json", "{}")),
             layout=layout,
+            observables=observables,
         )
 
 

@@ -126,7 +126,6 @@ import math
 import numbers
 from typing import Any, NamedTuple
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -564,7 +563,7 @@ def _step(
 
 
 def _initial_stats() -> dict[str, jax.Array]:
-    """Counters carried from step to step (and from chunk to chunk) of one trajectory."""
+    """Counters carried from step to step of one trajectory."""
     i0 = jnp.asarray(0)
     return {
         "step": i0,
@@ -580,106 +579,6 @@ def _initial_stats() -> dict[str, jax.Array]:
         "fail_correction": jnp.asarray(0.0),
         "fail_iterations": i0,
     }
-
-
-def _chunk(
-    system: MetriplecticSystem,
-    z: jax.Array,
-    st: dict[str, jax.Array],
-    n_active: jax.Array,
-    save_every: jax.Array,
-    dt: jax.Array,
-    tol: jax.Array,
-    max_newton: jax.Array,
-    chunk: int,
-    enforce: bool,
-    linear: _Linear,
-) -> tuple[jax.Array, jax.Array, dict[str, jax.Array]]:
-    """Up to ``chunk`` saved states of one trajectory, ``save_every`` steps apart.
-
-    Only the first ``n_active`` saves are computed (the rest are skipped by ``lax.cond``), so
-    one compiled chunk serves every ``n_steps`` and ``save_every``.
-    """
-
-    def one_step(_: Any, carry: tuple) -> tuple:
-        z, st = carry
-        failed = st["fail_step"] >= 0
-
-        def advance(z: jax.Array) -> tuple[jax.Array, _StepInfo]:
-            return _step(system, z, dt, tol, max_newton, enforce, linear)
-
-        def frozen(z: jax.Array) -> tuple[jax.Array, _StepInfo]:
-            zero = jnp.asarray(0)
-            return z, _StepInfo(zero, jnp.asarray(_CONVERGED), jnp.asarray(0.0),
-                                jnp.asarray(0.0), zero)
-
-        z1, info = jax.lax.cond(failed, frozen, advance, z)
-        ok = (info.status == _CONVERGED) | (info.status == _STAGNATED)
-        new_fail = (~failed) & (~ok)
-        st = {
-            "step": st["step"] + jnp.where(failed | new_fail, 0, 1),
-            "iterations": st["iterations"] + info.iterations,
-            "iterations_max": jnp.maximum(st["iterations_max"], info.iterations),
-            "krylov": st["krylov"] + info.krylov,
-            "krylov_max": jnp.maximum(st["krylov_max"], info.krylov),
-            "residual_max": jnp.where(
-                ok, jnp.maximum(st["residual_max"], info.residual), st["residual_max"]
-            ),
-            "stagnated": st["stagnated"] + (info.status == _STAGNATED).astype(st["step"].dtype),
-            "fail_step": jnp.where(new_fail, st["step"], st["fail_step"]),
-            "fail_status": jnp.where(new_fail, info.status, st["fail_status"]),
-            "fail_residual": jnp.where(new_fail, info.residual, st["fail_residual"]),
-            "fail_correction": jnp.where(new_fail, info.correction, st["fail_correction"]),
-            "fail_iterations": jnp.where(new_fail, info.iterations, st["fail_iterations"]),
-        }
-        # after a failure the state stays at the last good one and no more work is done
-        return jnp.where(failed | new_fail, z, z1), st
-
-    def one_save(carry: tuple, index: jax.Array) -> tuple:
-        carry = jax.lax.cond(
-            index < n_active,
-            lambda c: jax.lax.fori_loop(0, save_every, one_step, c),
-            lambda c: c,
-            carry,
-        )
-        return carry, carry[0]
-
-    (z, st), saved = jax.lax.scan(one_save, (z, st), jnp.arange(chunk))
-    return saved, z, st
-
-
-@eqx.filter_jit
-def _run_chunk(
-    system: MetriplecticSystem,
-    z: jax.Array,
-    st: dict[str, jax.Array],
-    n_active: jax.Array,
-    save_every: jax.Array,
-    dt: jax.Array,
-    tol: jax.Array,
-    max_newton: jax.Array,
-    *,
-    chunk: int,
-    enforce: bool,
-    linear: _Linear,
-) -> tuple[jax.Array, jax.Array, dict[str, jax.Array]]:
-    """Compiled chunk; the system's parameters, ``dt``, tolerances and counts are all traced."""
-
-    def traj(z: jax.Array, st: dict[str, jax.Array]) -> tuple:
-        return _chunk(system, z, st, n_active, save_every, dt, tol, max_newton, chunk, enforce,
-                      linear)
-
-    if z.ndim == 1:
-        return traj(z, st)
-    return jax.vmap(traj)(z, st)
-
-
-def _chunk_size(n_values: int) -> int:
-    """Saves per compiled chunk: 256, fewer for huge batches (at most 2**20 floats a chunk)."""
-    size = 256
-    while size > 1 and size * n_values > 2**20:
-        size //= 2
-    return size
 
 
 # ----------------------------------------------------------------------------- validation
@@ -816,16 +715,17 @@ def solve(
     Parameters
     ----------
     system:
-        A :class:`~metriplectic.MetriplecticSystem`; it is passed to the compiled function as an
-        argument, so one compilation serves every parameter value, ``dt``, ``n_steps``,
-        ``save_every`` and tolerance (it is keyed only on the system's functions, the state
-        shape and the batch size).
+        A :class:`~metriplectic.MetriplecticSystem`; it is passed to the compiled solve as an
+        argument, so one compilation serves every parameter value, ``t0``, ``dt`` and Newton
+        tolerance and iteration limit (it is keyed on the system's functions, the state shape,
+        the batch size, ``n_steps`` and ``save_every``, which size the saved rows).
     z0:
         Initial state ``(n,)`` or a batch ``(B, n)`` (integrated in one vmapped call).
     t0, dt, n_steps, save_every:
         Start time, step size (finite, > 0), number of steps (>= 1) and the saving stride, which
-        must divide ``n_steps``. Only the saved states are kept: the run proceeds in compiled
-        chunks of up to 256 saves whose states are moved to host memory as they finish.
+        must divide ``n_steps``. The steps are made by :class:`DiscreteGradientSolver`
+        under :func:`diffrax.diffeqsolve` (a :class:`diffrax.ConstantStepSize` controller),
+        saving every ``save_every``-th step; only the saved states are kept.
     newton_tol:
         Relative Newton tolerance :math:`\tau`: a step is accepted when the last Newton correction
         is :math:`\le \tau\max(\|z_0\|_\infty, \|z_1\|_\infty)`. Default ``8 eps``
@@ -866,8 +766,8 @@ def solve(
     ValueError
         For invalid arguments (one line naming the parameter and what is valid).
     NewtonConvergenceError
-        If Newton fails on some step (message: step index, time, residual, advice); the run
-        stops at the end of the chunk containing that step.
+        If Newton fails on some step (message: step index, time, residual, advice); the solve
+        stops at that step.
     """
     t0_f = _finite_real("t0", t0, positive=False, what="a finite start time")
     dt_f = _finite_real("dt", dt, positive=True, what="a finite step size > 0")
@@ -878,85 +778,121 @@ def solve(
             f"save_every: must divide n_steps={n_steps_i}; got {save_every_i} "
             f"(valid: {_divisors(n_steps_i)})"
         )
-    if newton_tol is None:
-        tol_f = DEFAULT_NEWTON_TOL
-    else:
-        tol_f = _finite_real(
-            "newton_tol", newton_tol, positive=True,
-            what=f"a finite relative tolerance > 0, or None (default {DEFAULT_NEWTON_TOL:.3g})",
-        )
-    max_newton_i = _positive_int("max_newton", max_newton)
-    if linear_solver not in LINEAR_SOLVERS:
-        raise ValueError(
-            f"linear_solver: expected one of {', '.join(LINEAR_SOLVERS)}; got {linear_solver!r}"
-        )
-    restart_i = _positive_int("krylov_restart", krylov_restart)
+    config = _Config.make(newton_tol, max_newton, linear_solver, krylov_restart, split,
+                          _enforce_degeneracy)
     z = system.check_state(z0, "z0")
     if z.ndim > 2:
         raise ValueError(
             f"z0: expected one state ({system.dim},) or a batch (B, {system.dim}); "
             f"got shape {z.shape}"
         )
-    if not split:
-        _require_casimir(system, z)
-    kind = linear_solver
-    if kind == "auto":
-        kind = "lu" if system.dim <= DENSE_MAX else "gmres"
-    linear = _Linear(kind, restart=restart_i, max_cycles=DEFAULT_MAX_CYCLES,
-                     dense_size=kind == "lu" and system.has_dense, split=bool(split))
-
+    run = run_scheme(system, z, t0_f, dt_f, n_steps_i, save_every_i, config)
     n_saves = n_steps_i // save_every_i
-    batch = int(z.shape[0]) if z.ndim == 2 else None
-    chunk = _chunk_size(z.size)
-    st = _initial_stats()
-    if batch is not None:
-        st = jax.tree_util.tree_map(lambda v: jnp.broadcast_to(v, (batch,)), st)
-    state = jnp.asarray(z)
-    pieces = [z[..., None, :]]
-    done = 0
-    while done < n_saves:
-        n_active = min(chunk, n_saves - done)
-        saved, state, st = _run_chunk(
-            system,
-            state,
-            st,
-            jnp.asarray(n_active),
-            jnp.asarray(save_every_i),
-            jnp.asarray(dt_f),
-            jnp.asarray(tol_f),
-            jnp.asarray(max_newton_i),
-            chunk=chunk,
-            enforce=bool(_enforce_degeneracy),
-            linear=linear,
-        )
-        done += n_active
-        if np.any(np.asarray(st["fail_step"]) >= 0):
-            host = {k: np.atleast_1d(np.asarray(v)) for k, v in st.items()}
-            _raise_newton_failure(host, t0_f, dt_f, tol_f, batched=batch is not None)
-        pieces.append(np.asarray(saved, dtype=np.float64)[..., :n_active, :])
-    zs = np.concatenate(pieces, axis=-2)
-    host = {k: np.atleast_1d(np.asarray(v)) for k, v in st.items()}
+    ts = t0_f + dt_f * save_every_i * np.arange(n_saves + 1, dtype=np.float64)
+    return DGResult(ts=ts, zs=run.z, stats=run.stats)
 
+
+class _Config(NamedTuple):
+    """Validated options of the scheme (the linear solver chosen once the size is known)."""
+
+    tol: float
+    max_newton: int
+    linear_solver: str
+    restart: int
+    split: bool
+    enforce: bool
+
+    @classmethod
+    def make(cls, newton_tol: Any, max_newton: Any, linear_solver: Any, krylov_restart: Any,
+             split: Any, enforce: Any = True) -> _Config:
+        if newton_tol is None:
+            tol_f = DEFAULT_NEWTON_TOL
+        else:
+            tol_f = _finite_real(
+                "newton_tol", newton_tol, positive=True,
+                what=f"a finite relative tolerance > 0, or None (default {DEFAULT_NEWTON_TOL:.3g})",
+            )
+        max_newton_i = _positive_int("max_newton", max_newton)
+        if linear_solver not in LINEAR_SOLVERS:
+            raise ValueError(
+                f"linear_solver: expected one of {', '.join(LINEAR_SOLVERS)}; "
+                f"got {linear_solver!r}"
+            )
+        restart_i = _positive_int("krylov_restart", krylov_restart)
+        return cls(tol_f, max_newton_i, linear_solver, restart_i, bool(split), bool(enforce))
+
+    def linear(self, system: MetriplecticSystem) -> _Linear:
+        kind = self.linear_solver
+        if kind == "auto":
+            kind = "lu" if system.dim <= DENSE_MAX else "gmres"
+        return _Linear(kind, restart=self.restart, max_cycles=DEFAULT_MAX_CYCLES,
+                       dense_size=kind == "lu" and system.has_dense, split=self.split)
+
+
+class SchemeRun(NamedTuple):
+    """What :func:`run_scheme` returns: the saved rows and the run's statistics."""
+
+    z: np.ndarray | None
+    stats: dict[str, Any]
+    solved: Any  # metriplectic.integrate._Solved: every saved row, as the solve returned it
+
+
+def run_scheme(
+    system: MetriplecticSystem,
+    z: np.ndarray,
+    t0: float,
+    dt: float,
+    n_steps: int,
+    save_every: int,
+    config: _Config,
+    *,
+    event: Any = None,
+    observables: Any = (),
+    save_states: bool = True,
+    progress: bool = False,
+) -> SchemeRun:
+    """The scheme through the one :func:`diffrax.diffeqsolve` driver of
+    :mod:`metriplectic.integrate` (validated inputs; raises :class:`NewtonConvergenceError`)."""
+    from ..integrate import _Plan, _solve
+
+    if not config.split:
+        _require_casimir(system, z)
+    linear = config.linear(system)
+    plan = _Plan(kind="discrete-gradient", method="discrete-gradient", max_steps=n_steps,
+                 save_every=save_every, linear=linear, enforce=config.enforce, event=event,
+                 observables=tuple(observables), save_states=save_states, progress=progress)
+    t_end = t0 + dt * n_steps
+    out = _solve(system, z, np.array([t0, t_end]), plan,
+                 dyn=(np.float64(dt), np.float64(config.tol), np.int64(config.max_newton)))
+    host = {k: np.atleast_1d(v) for k, v in out.dg.items()}
+    batch = int(z.shape[0]) if z.ndim == 2 else None
+    if np.any(host["fail_step"] >= 0):
+        _raise_newton_failure(host, t0, dt, config.tol, batched=batch is not None)
     n_traj = batch or 1
     iters = int(host["iterations"].sum())
     stats: dict[str, Any] = {
-        "steps": n_steps_i,
+        "steps": n_steps,
         "trajectories": n_traj,
         "newton_iterations": iters,
         "newton_iterations_max": int(host["iterations_max"].max()),
-        "newton_iterations_mean": iters / (n_steps_i * n_traj),
+        "newton_iterations_mean": iters / (n_steps * n_traj),
         "newton_residual_max": float(host["residual_max"].max()),
         "newton_stagnated_steps": int(host["stagnated"].sum()),
-        "newton_tol": tol_f,
+        "newton_tol": config.tol,
         "jacobian_evaluations": iters,
-        "rhs_evaluations": iters + 2 * n_steps_i * n_traj,
-        "linear_solver": kind,
-        "split": bool(split),
+        "rhs_evaluations": iters + 2 * n_steps * n_traj,
+        "linear_solver": linear.kind,
+        "split": config.split,
     }
-    if kind == "gmres":
+    if linear.kind == "gmres":
         stats["jacobian_evaluations"] = 0  # linearisations only, no Jacobian is formed
         stats["krylov_iterations"] = int(host["krylov"].sum())
         stats["krylov_iterations_max"] = int(host["krylov_max"].max())
-        stats["krylov_restart"] = restart_i
-    ts = t0_f + dt_f * save_every_i * np.arange(n_saves + 1, dtype=np.float64)
-    return DGResult(ts=ts, zs=zs, stats=stats)
+        stats["krylov_restart"] = config.restart
+    if event is not None:
+        # a stopped run took fewer steps: count those actually made
+        made = np.atleast_1d(out.steps)
+        stats["steps"] = made.tolist() if batch is not None else int(made[0])
+        stats["newton_iterations_mean"] = iters / max(int(made.sum()), 1)
+        stats["rhs_evaluations"] = iters + 2 * int(made.sum())
+    return SchemeRun(z=out.z, stats=stats, solved=out)

@@ -1,0 +1,110 @@
+r"""The discrete-gradient step as a :class:`diffrax.AbstractSolver`.
+
+:class:`DiscreteGradientSolver` makes one step of the scheme of
+:mod:`metriplectic.integrators.discrete_gradient` (or of its Strang splitting) from
+:math:`t_0` to :math:`t_1`, so that :func:`diffrax.diffeqsolve` drives it like any other solver,
+with a :class:`diffrax.ConstantStepSize` controller: the same events, saving and errors as the
+Runge-Kutta methods. The system reaches the solver as the ``args`` of the
+:class:`diffrax.ODETerm` (the term's vector field is the system's field, used only by ``func``);
+the step uses the system's :math:`J`, :math:`G`, :math:`H` and :math:`S` directly.
+
+**Step size.** The scheme is run with the nominal step ``dt`` whenever :math:`t_1 - t_0` equals it
+to rounding (the times of :class:`diffrax.ConstantStepSize` are :math:`t_0 + k(t_1 - t_0)/n`,
+whose differences scatter by an ulp), so every step of a run uses one and the same
+:math:`\Delta t`, as a fixed-step scheme should; any other interval is stepped as given.
+
+**State.** The solver state carries the Newton counters of the run (iterations, their largest
+count on one step, Krylov steps, the largest accepted residual, stagnated steps) and, for the
+first step whose Newton iteration fails, its index, status, residual, last correction and
+iteration count. Such a step returns :data:`diffrax.RESULTS.nonlinear_max_steps_reached` (no
+convergence within ``max_newton`` iterations) or :data:`diffrax.RESULTS.nonlinear_divergence`
+(a non-finite iterate), which ends the solve, and keeps the last good state;
+:func:`metriplectic.integrate` turns it into a one-line
+:class:`~metriplectic.integrators.discrete_gradient.NewtonConvergenceError`.
+
+This module imports diffrax; it is loaded only when a solve is traced, never on a cached run.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from . import discrete_gradient as dg
+
+__all__ = ["DiscreteGradientSolver"]
+
+#: :math:`t_1 - t_0` within this many ulps of ``|t|`` of the nominal step is the nominal step.
+_STEP_ULPS = 64.0
+
+
+class DiscreteGradientSolver(diffrax.AbstractSolver):
+    r"""One discrete-gradient step per solver step (order 2, fixed step, implicit).
+
+    ``dt``: the nominal step; ``newton_tol``, ``max_newton``: the Newton tolerance and iteration
+    limit (arrays, so that one compiled solve serves every value); ``linear``: the linear solver
+    and the split flag (static); ``enforce``: the discrete degeneracies (``False`` only for a
+    negative control).
+    """
+
+    dt: jax.Array
+    newton_tol: jax.Array
+    max_newton: jax.Array
+    linear: dg._Linear = eqx.field(static=True)
+    enforce: bool = eqx.field(static=True, default=True)
+
+    term_structure: ClassVar = diffrax.AbstractTerm
+    interpolation_cls: ClassVar = diffrax.LocalLinearInterpolation
+
+    def order(self, terms: Any) -> int:
+        return 2
+
+    def init(self, terms: Any, t0: Any, t1: Any, y0: jax.Array, args: Any) -> dict:
+        return dg._initial_stats()
+
+    def step(self, terms: Any, t0: Any, t1: Any, y0: jax.Array, args: Any, solver_state: dict,
+             made_jump: Any) -> tuple:
+        system = args
+        interval = t1 - t0
+        near = jnp.abs(interval - self.dt) <= _STEP_ULPS * dg._EPS * jnp.maximum(
+            jnp.maximum(jnp.abs(t0), jnp.abs(t1)), jnp.abs(self.dt))
+        dt = jnp.where(near, self.dt, interval)
+        z1, info = dg._step(system, y0, dt, self.newton_tol, self.max_newton, self.enforce,
+                            self.linear)
+        st = solver_state
+        ok = (info.status == dg._CONVERGED) | (info.status == dg._STAGNATED)
+        new_fail = ~ok
+        st = {
+            "step": st["step"] + jnp.where(new_fail, 0, 1),
+            "iterations": st["iterations"] + info.iterations,
+            "iterations_max": jnp.maximum(st["iterations_max"], info.iterations),
+            "krylov": st["krylov"] + info.krylov,
+            "krylov_max": jnp.maximum(st["krylov_max"], info.krylov),
+            "residual_max": jnp.where(
+                ok, jnp.maximum(st["residual_max"], info.residual), st["residual_max"]
+            ),
+            "stagnated": st["stagnated"] + (info.status == dg._STAGNATED).astype(
+                st["step"].dtype),
+            "fail_step": jnp.where(new_fail, st["step"], st["fail_step"]),
+            "fail_status": jnp.where(new_fail, info.status, st["fail_status"]),
+            "fail_residual": jnp.where(new_fail, info.residual, st["fail_residual"]),
+            "fail_correction": jnp.where(new_fail, info.correction, st["fail_correction"]),
+            "fail_iterations": jnp.where(new_fail, info.iterations, st["fail_iterations"]),
+        }
+        result = diffrax.RESULTS.where(
+            new_fail,
+            diffrax.RESULTS.where(info.status == dg._NONFINITE,
+                                  diffrax.RESULTS.nonlinear_divergence,
+                                  diffrax.RESULTS.nonlinear_max_steps_reached),
+            diffrax.RESULTS.successful,
+        )
+        # a failed step keeps the last good state
+        y1 = jnp.where(new_fail, y0, z1)
+        return y1, None, {"y0": y0, "y1": y1}, st, result
+
+    def func(self, terms: Any, t0: Any, y0: jax.Array, args: Any) -> Any:
+        return terms.vf(t0, y0, args)
