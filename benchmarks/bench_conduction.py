@@ -8,9 +8,10 @@
    resident memory; then checks the saved file: relative energy error (<= 1e-12), entropy
    increments (>= -2 ulp of S) and the temperatures against the exact cosine-mode solution.
 2. For each size, in a fresh child process: the time per step of a warm (compiled) run of
-   ``--steps`` steps, its Newton and Krylov iterations and the child's peak memory. The ratio
-   of the time per step at the largest size to that at the smallest (the baseline, measured in
-   the same run) is printed; linear cost gives 10 for a tenfold N, the requirement is <= 15.
+   ``--steps`` steps (the same run made once before, to compile), its Newton and Krylov
+   iterations and the child's peak memory. The ratio of the time per step at the largest size
+   to that at the smallest (the baseline, measured in the same run) is printed; linear cost
+   gives 10 for a tenfold N, the requirement is <= 15.
 3. The temperature error at t = 10 for dt = 0.1, 0.05, 0.025 (N = 1e4), with the fitted
    log-log slope (the scheme's order, 2).
 """
@@ -37,17 +38,22 @@ def _child_rss_mb() -> float:
 
 
 def child(n: int, steps: int) -> None:
-    """Run in a fresh process: one warm-up step (compilation), then ``steps`` timed steps."""
+    """Run in a fresh process: a warm-up run (compilation), then the same ``steps`` steps timed.
+
+    The compiled solve is keyed on ``n_steps`` and ``save_every`` (they size its saved rows), so
+    the warm-up is the timed run itself; ``compile_s`` is the warm-up's excess over it.
+    """
     from metriplectic.integrators.discrete_gradient import solve
     from metriplectic.zoo import get_example
 
     system, z0 = get_example("conduction-chain").build(N=n)
     t0 = time.perf_counter()
-    solve(system, z0, t0=0.0, dt=0.1, n_steps=1)
-    compile_s = time.perf_counter() - t0
+    solve(system, z0, t0=0.0, dt=0.1, n_steps=steps, save_every=steps)
+    first = time.perf_counter() - t0
     t0 = time.perf_counter()
     res = solve(system, z0, t0=0.0, dt=0.1, n_steps=steps, save_every=steps)
     wall = time.perf_counter() - t0
+    compile_s = first - wall
     st = res.stats
     print(json.dumps({
         "N": n, "s_per_step": wall / steps, "compile_s": compile_s,

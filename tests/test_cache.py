@@ -120,3 +120,36 @@ def test_no_cache_flag_and_environment_write_nothing(cache, monkeypatch, capsys)
     monkeypatch.delenv(_cache.ENV_DISABLE)
     assert main(argv) == 0
     assert cache.exists() and any(cache.iterdir())
+
+
+def test_a_stored_program_with_a_dense_solve_runs_in_a_fresh_process(tmp_path):
+    """The discrete-gradient LU solve, stored by one process, loaded and run by the next.
+
+    A fresh process that loads it has lowered no linear-algebra operation, so JAX's LAPACK
+    kernels are not yet registered; the cache registers them before the program runs (without
+    that the second process crashed with a segmentation fault). Both processes give the same
+    trajectory as a run that never touched the cache.
+    """
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np, metriplectic as mp\n"
+        "from metriplectic.zoo.rigid_body import rigid_body\n"
+        "t = mp.integrate(rigid_body((10.0, 5.0, 1.0), 0.1), [0.1, 1.0, 0.1], 2.0,\n"
+        "                 method='discrete-gradient', dt=0.1, n_save=4)\n"
+        "np.save(sys.argv[1], t.z)\n"
+    )
+    env = dict(os.environ, **{_cache.ENV_DIR: str(tmp_path / "c")})
+    env.pop(_cache.ENV_DISABLE, None)
+    outs = []
+    for i, disabled in enumerate(("1", "0", "0")):  # no cache, store, load
+        out = tmp_path / f"z{i}.npy"
+        proc = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True,
+                              text=True, env=dict(env, **{_cache.ENV_DISABLE: disabled}))
+        assert proc.returncode == 0, (i, proc.returncode, proc.stderr[-2000:])
+        outs.append(np.load(out))
+    assert any(p.name.startswith("dg-solve") for p in (tmp_path / "c" / "programs").iterdir())
+    np.testing.assert_array_equal(outs[1], outs[0])
+    np.testing.assert_array_equal(outs[2], outs[0])

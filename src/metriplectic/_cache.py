@@ -311,21 +311,39 @@ def _write(path: Path, program: Any, n_in: int, n_out: int) -> None:
 
 
 def compiled(name: str, build: Callable[[], Callable[..., tuple]], args: tuple[Any, ...],
-             key: Any) -> Callable[..., tuple]:
+             key: Any, local_key: Any = None) -> Callable[..., tuple]:
     r"""The compiled program ``build()(*args) -> tuple of arrays``, from the cache if possible.
 
     ``build`` is called only on a miss (it may import diffrax and construct solvers); the
     program takes the flat tuple ``args`` of arrays and returns a flat tuple of arrays.
     ``key`` describes everything baked into the program that ``args`` does not carry (the
     system's :func:`identity`, the method, the tolerances); it is combined with the library and
-    JAX versions and the shapes and dtypes of ``args``.
+    JAX versions and the shapes and dtypes of ``args``. It may be given as a function returning
+    it, called only when the program is not found by ``local_key``.
+
+    ``local_key``, optional and hashable, finds a program already held in this process without
+    computing ``key`` (as :func:`equinox.filter_jit` does: functions by identity, not by code),
+    so that a repeated call neither re-digests the system nor retraces it, even when a closure
+    it holds has changed since (a list a function appends to, say).
     """
+    use_disk = enabled()
+    local = None
+    if local_key is not None:
+        local = ("local", name, local_key, tuple(_signature(args)), use_disk)
+        try:
+            if local in _memory:
+                return _memory[local]
+        except TypeError:  # unhashable: fall back to the digest
+            local = None
+    if callable(key):
+        key = key()
     digest = hashlib.sha256(json.dumps(
         {"name": name, "key": key, "args": _signature(args), "env": _environment()},
         sort_keys=True, default=repr).encode()).hexdigest()
-    use_disk = enabled()
     memo = (digest, use_disk)  # a program compiled with the cache off was never stored
     if memo in _memory:
+        if local is not None:
+            _memory[local] = _memory[memo]
         return _memory[memo]
     import jax
 
@@ -342,6 +360,8 @@ def compiled(name: str, build: Callable[[], Callable[..., tuple]], args: tuple[A
             n_out = len(jax.tree_util.tree_leaves(lowered.out_info))
             _write(path, program, len(args), n_out)
     _memory[memo] = program
+    if local is not None:
+        _memory[local] = program
     return program
 
 

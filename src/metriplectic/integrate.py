@@ -274,9 +274,13 @@ def _solve(system: MetriplecticSystem, z0: np.ndarray, ts: np.ndarray, plan: _Pl
 
         return program
 
-    key = {"system": _cache.identity(static), **plan.key()}
+    def key() -> dict[str, Any]:
+        return {"system": _cache.identity(static), **plan.key()}
+
+    static_leaves, static_def = jax.tree_util.tree_flatten(static)
+    local_key = (static_def, tuple(static_leaves), treedef, plan)
     name = "diffrax-solve" if plan.kind == "diffrax" else "dg-solve"
-    out = [np.asarray(a) for a in _cache.compiled(name, build, args, key)(*args)]
+    out = [np.asarray(a) for a in _cache.compiled(name, build, args, key, local_key)(*args)]
     ts_out, failed, steps, accepted, rejected, t_final = out[:6]
     rest = out[6:]
     z = None
