@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import atexit
+import os
+import shutil
+import tempfile
+
 import jax
 import numpy as np
 import pytest
@@ -11,6 +16,12 @@ jax.config.update("jax_enable_x64", True)
 # turns it on for its own processes): a suite compiles hundreds of programs, and a test must not
 # depend on what an earlier run left on disk.
 jax.config.update("jax_enable_compilation_cache", False)
+# Nor does it share the library's compiled-program cache with other runs: one directory per test
+# session (its child processes inherit it), removed at exit, unless one is chosen explicitly.
+if not os.environ.get("METRIPLECTIC_CACHE_DIR"):
+    _SESSION_CACHE = tempfile.mkdtemp(prefix="metriplectic-test-programs-")
+    os.environ["METRIPLECTIC_CACHE_DIR"] = _SESSION_CACHE
+    atexit.register(shutil.rmtree, _SESSION_CACHE, ignore_errors=True)
 
 EPS = np.finfo(float).eps
 
