@@ -11,7 +11,9 @@ the imports and the tracing, which are most of the cost.
 **Keys.** An entry is found by a SHA-256 digest of: the library's version and the contents of
 its source files; the JAX and jaxlib versions, the backend and device kind; the *identity* of
 the system (its static fields and the code of its functions, including closures and the source
-file each function is defined in; see :func:`identity`); the shapes and dtypes of every input;
+file each function is defined in; see :func:`identity`), but not its labels (the system's name
+and description, the names of its components and axes: two systems that differ only there share
+one program); the shapes and dtypes of every input;
 and the method, tolerances and other options that are baked into the program. A changed
 library, system or option therefore never meets a stale program.
 
@@ -22,6 +24,14 @@ executable could crash the process, so nothing is handed to XLA before the check
 **Turning it off.** ``METRIPLECTIC_NO_CACHE=1`` in the environment, or :func:`set_enabled`
 ``(False)`` (the ``--no-cache`` flag), compiles in memory as before and touches no file.
 ``METRIPLECTIC_CACHE_DIR`` moves the cache elsewhere.
+
+**Size.** The directory is bounded: after each write the least recently used programs (by
+modification time, which a successful load refreshes) are deleted until the files take at most
+``METRIPLECTIC_CACHE_MAX_MB`` megabytes (default :data:`DEFAULT_MAX_MB`; ``0`` keeps only the
+newest entry). A program is 0.1-3 MB, and a changed library makes new keys, so entries of older
+versions age out instead of piling up. JAX's own cache next to it (``../xla``, see
+:func:`use_jax_cache`) is pruned the same way, by this module: JAX's own size bound needs the
+``filelock`` package.
 """
 
 from __future__ import annotations
@@ -38,11 +48,15 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ENV_DIR", "ENV_DISABLE", "cache_dir", "call_on_system", "compiled", "enabled",
+__all__ = ["DEFAULT_MAX_MB", "ENV_DIR", "ENV_DISABLE", "ENV_MAX_MB", "cache_dir", "max_bytes",
+           "prune", "call_on_system", "compiled", "enabled",
            "identity", "set_enabled", "use_jax_cache"]
 
 ENV_DISABLE = "METRIPLECTIC_NO_CACHE"
 ENV_DIR = "METRIPLECTIC_CACHE_DIR"
+ENV_MAX_MB = "METRIPLECTIC_CACHE_MAX_MB"
+#: Default bound of the programs directory, in megabytes (10^6 bytes).
+DEFAULT_MAX_MB = 500.0
 #: Format of the files; part of every key, so a new format never reads an old file.
 FORMAT = b"metriplectic-program-v1\n"
 
@@ -71,6 +85,53 @@ def cache_dir() -> Path:
 
         base = platformdirs.user_cache_dir("metriplectic")
     return Path(base) / "programs"
+
+
+def max_bytes() -> int:
+    """The size bound of the programs directory (from ``METRIPLECTIC_CACHE_MAX_MB``).
+
+    A value that is not a finite number >= 0 raises a one-line error naming the variable.
+    """
+    raw = os.environ.get(ENV_MAX_MB, "").strip()
+    if not raw:
+        return int(DEFAULT_MAX_MB * 1e6)
+    try:
+        value = float(raw)
+    except ValueError:
+        value = float("nan")
+    if not (value >= 0 and value != float("inf")):
+        raise ValueError(f"{ENV_MAX_MB}: expected a size in megabytes >= 0; got {raw!r}")
+    return int(value * 1e6)
+
+
+def prune(directory: Path | None = None, limit: int | None = None,
+          keep: Path | None = None, pattern: str = "*.xla") -> list[Path]:
+    """Delete the least recently used files until the rest take at most ``limit`` bytes.
+
+    ``keep`` (the entry just written) is never deleted. Files that vanish meanwhile (another
+    process pruning) are skipped. Returns the deleted paths.
+    """
+    directory = cache_dir() if directory is None else Path(directory)
+    limit = max_bytes() if limit is None else int(limit)
+    entries = []
+    for path in directory.glob(pattern):
+        if not path.is_file():
+            continue
+        with contextlib.suppress(OSError):
+            st = path.stat()
+            entries.append((st.st_mtime, st.st_size, path))
+    total = sum(size for _, size, _ in entries)
+    removed = []
+    for _, size, path in sorted(entries, key=lambda e: e[0]):
+        if total <= limit:
+            break
+        if keep is not None and path == keep:
+            continue
+        with contextlib.suppress(OSError):
+            path.unlink()
+            removed.append(path)
+        total -= size
+    return removed
 
 
 def use_jax_cache() -> None:
@@ -126,7 +187,11 @@ def _feed(obj: Any, h: Any, depth: int) -> None:
     if depth > 12:
         h.update(b"<deep>")
         return
-    if isinstance(obj, functools.partial):
+    custom = getattr(type(obj), "__cache_key__", None)
+    if custom is not None and not isinstance(obj, type):  # e.g. a layout without its labels
+        h.update(f"key {type(obj).__module__}.{type(obj).__qualname__}".encode())
+        _feed(custom(obj), h, depth + 1)
+    elif isinstance(obj, functools.partial):
         h.update(b"partial")
         for part in (obj.func, obj.args, obj.keywords):
             _feed(part, h, depth + 1)
@@ -160,6 +225,8 @@ def _feed(obj: Any, h: Any, depth: int) -> None:
 
         h.update(f"dc {type(obj).__module__}.{type(obj).__qualname__}".encode())
         for f in dataclasses.fields(obj):
+            if f.metadata.get("label"):  # names and descriptions: not part of the program
+                continue
             h.update(f.name.encode())
             _feed(getattr(obj, f.name, None), h, depth + 1)
     elif _is_array(obj):
@@ -196,7 +263,13 @@ def _is_array(obj: Any) -> bool:
 
 
 def identity(obj: Any) -> str:
-    """A digest of ``obj`` that changes whenever its functions' code or its data change."""
+    """A digest of ``obj`` that changes whenever its functions' code or its data change.
+
+    Labels are left out: dataclass fields declared with ``metadata={"label": True}`` (a
+    system's ``name`` and ``description``), and an object with a ``__cache_key__()`` method is
+    described by what that returns (a :class:`~metriplectic.state.StateLayout`: its kind and
+    field shapes, not its component or axis names).
+    """
     h = hashlib.sha256()
     _feed(obj, h, 0)
     return h.hexdigest()
@@ -268,7 +341,10 @@ def _read(path: Path, n_in: int) -> Callable | None:
         _initialise_lapack()
         in_tree = jax.tree_util.tree_structure((tuple(range(n_in)), {}))
         out_tree = jax.tree_util.tree_structure(tuple(range(header["n_out"])))
-        return deserialize_and_load(payload, in_tree, out_tree)
+        program = deserialize_and_load(payload, in_tree, out_tree)
+        with contextlib.suppress(OSError):  # recently used: the last to be pruned
+            os.utime(path)
+        return program
     except Exception:  # damaged or foreign: rebuild, never fail
         with contextlib.suppress(OSError):
             path.unlink()
@@ -307,7 +383,31 @@ def _write(path: Path, program: Any, n_in: int, n_out: int) -> None:
         with atomic_path(path) as tmp:
             Path(tmp).write_bytes(FORMAT + header + b"\n" + payload)
     except OSError:  # a read-only or full cache directory only costs the next call a compile
-        pass
+        return
+    prune(path.parent, keep=path)
+    prune(path.parent.parent / "xla", pattern="*")  # JAX's cache of a command's small programs
+
+
+_JAX_HIT_EVENT = "/jax/compilation_cache/cache_hits"
+_jax_hits = 0
+_listening = False
+
+
+def _on_jax_event(event: str, **kwargs: Any) -> None:
+    global _jax_hits
+    if event == _JAX_HIT_EVENT:
+        _jax_hits += 1
+
+
+def _jax_cache_hits() -> int:
+    """How many compilations JAX's persistent cache has answered in this process so far."""
+    global _listening
+    if not _listening:
+        import jax.monitoring
+
+        jax.monitoring.register_event_listener(_on_jax_event)
+        _listening = True
+    return _jax_hits
 
 
 def compiled(name: str, build: Callable[[], Callable[..., tuple]], args: tuple[Any, ...],
@@ -340,6 +440,8 @@ def compiled(name: str, build: Callable[[], Callable[..., tuple]], args: tuple[A
     digest = hashlib.sha256(json.dumps(
         {"name": name, "key": key, "args": _signature(args), "env": _environment()},
         sort_keys=True, default=repr).encode()).hexdigest()
+    if use_disk:
+        max_bytes()  # a bad bound is an error before a compile, not after
     memo = (digest, use_disk)  # a program compiled with the cache off was never stored
     if memo in _memory:
         if local is not None:
@@ -355,8 +457,12 @@ def compiled(name: str, build: Callable[[], Callable[..., tuple]], args: tuple[A
         # equinox's trace cache never hands a stored program a check traced with a callback)
         with _no_host_callbacks():
             lowered = jax.jit(fn).lower(*args)
+        hits = _jax_cache_hits()
         program = lowered.compile()
-        if use_disk:
+        # an executable that JAX's own persistent cache (use_jax_cache) handed back serialises
+        # without its code on CPU ("Function ... not found" when the stored copy runs): store
+        # only what was compiled here. The next command then loads it from JAX's cache again.
+        if use_disk and _jax_cache_hits() == hits:
             n_out = len(jax.tree_util.tree_leaves(lowered.out_info))
             _write(path, program, len(args), n_out)
     _memory[memo] = program
