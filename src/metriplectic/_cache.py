@@ -340,6 +340,7 @@ def _read(path: Path, n_in: int) -> Callable | None:
         import jax
         from jax.experimental.serialize_executable import deserialize_and_load
 
+        _initialise_lapack()
         in_tree = jax.tree_util.tree_structure((tuple(range(n_in)), {}))
         out_tree = jax.tree_util.tree_structure(tuple(range(header["n_out"])))
         program = deserialize_and_load(payload, in_tree, out_tree)
@@ -350,6 +351,22 @@ def _read(path: Path, n_in: int) -> Callable | None:
         with contextlib.suppress(OSError):
             path.unlink()
         return None
+
+
+def _initialise_lapack() -> None:
+    """Register JAX's LAPACK kernels, as lowering a linear-algebra operation would.
+
+    A stored program that solves a dense system (the discrete-gradient LU, an implicit
+    Runge-Kutta Newton step) calls them by name; loaded in a process that has lowered no such
+    operation yet, the names are unbound and running the program crashes the process.
+    """
+    try:
+        from jax._src.lax import linalg
+    except ImportError:  # pragma: no cover - a future JAX without the module
+        return
+    initialise = getattr(linalg, "initialize_lapack", None)
+    if initialise is not None:
+        initialise()
 
 
 def _write(path: Path, program: Any, n_in: int, n_out: int) -> None:
@@ -396,23 +413,41 @@ def _jax_cache_hits() -> int:
 
 
 def compiled(name: str, build: Callable[[], Callable[..., tuple]], args: tuple[Any, ...],
-             key: Any) -> Callable[..., tuple]:
+             key: Any, local_key: Any = None) -> Callable[..., tuple]:
     r"""The compiled program ``build()(*args) -> tuple of arrays``, from the cache if possible.
 
     ``build`` is called only on a miss (it may import diffrax and construct solvers); the
     program takes the flat tuple ``args`` of arrays and returns a flat tuple of arrays.
     ``key`` describes everything baked into the program that ``args`` does not carry (the
     system's :func:`identity`, the method, the tolerances); it is combined with the library and
-    JAX versions and the shapes and dtypes of ``args``.
+    JAX versions and the shapes and dtypes of ``args``. It may be given as a function returning
+    it, called only when the program is not found by ``local_key``.
+
+    ``local_key``, optional and hashable, finds a program already held in this process without
+    computing ``key`` (as :func:`equinox.filter_jit` does: functions by identity, not by code),
+    so that a repeated call neither re-digests the system nor retraces it, even when a closure
+    it holds has changed since (a list a function appends to, say).
     """
+    use_disk = enabled()
+    local = None
+    if local_key is not None:
+        local = ("local", name, local_key, tuple(_signature(args)), use_disk)
+        try:
+            if local in _memory:
+                return _memory[local]
+        except TypeError:  # unhashable: fall back to the digest
+            local = None
+    if callable(key):
+        key = key()
     digest = hashlib.sha256(json.dumps(
         {"name": name, "key": key, "args": _signature(args), "env": _environment()},
         sort_keys=True, default=repr).encode()).hexdigest()
-    use_disk = enabled()
     if use_disk:
         max_bytes()  # a bad bound is an error before a compile, not after
     memo = (digest, use_disk)  # a program compiled with the cache off was never stored
     if memo in _memory:
+        if local is not None:
+            _memory[local] = _memory[memo]
         return _memory[memo]
 
     path = cache_dir() / f"{name}-{digest[:40]}.xla"
@@ -423,6 +458,8 @@ def compiled(name: str, build: Callable[[], Callable[..., tuple]], args: tuple[A
     else:
         program = _compile(build, args, path, use_disk)
     _memory[memo] = program
+    if local is not None:
+        _memory[local] = program
     return program
 
 
@@ -430,21 +467,25 @@ def _checked_on_first_call(program: Callable, path: Path, memo: tuple,
                            rebuild: Callable[[], Callable]) -> Callable:
     """A stored program that fails on its first call (an entry that loads but cannot run) is
     deleted and rebuilt, and the call answered by the rebuilt program: never an error."""
-    def first_call(*call_args: Any) -> tuple:
+    state: dict[str, Any] = {"run": None}
+
+    def call(*call_args: Any) -> tuple:
+        if state["run"] is not None:  # checked: straight through
+            return state["run"](*call_args)
         import jax
 
         try:
             out = jax.block_until_ready(program(*call_args))
+            state["run"] = program
         except Exception:
             with contextlib.suppress(OSError):
                 path.unlink()
-            fresh = rebuild()
-            _memory[memo] = fresh
-            return fresh(*call_args)
-        _memory[memo] = program  # it runs: later calls go straight to it
+            state["run"] = rebuild()
+            out = state["run"](*call_args)
+        _memory[memo] = state["run"]
         return out
 
-    return first_call
+    return call
 
 
 def _compile(build: Callable[[], Callable[..., tuple]], args: tuple[Any, ...], path: Path,
