@@ -87,6 +87,43 @@ def test_energy_negative_control_unconverged_iteration():
     assert abs(_H(v1, E1, w, grid) - H0) / H0 > 1e3 * EPS
 
 
+def _momentum_run(momentum, steps=60):
+    x, v, w, grid, E = _state()
+    step = jax.jit(lambda x, v, E: pic.hamiltonian_step(x, v, E, w, 0.2, grid, 6,
+                                                        momentum=momentum))
+    P0, H0 = float(jnp.sum(w * v[:, 0])), _H(v, E, w, grid)
+    scale = float(jnp.sum(w[:, None] * jnp.abs(v)))
+    dP = dH = 0.0
+    for _ in range(steps):
+        x, v, E, *_ = step(x, v, E)
+        dP = max(dP, abs(float(jnp.sum(w * v[:, 0])) - P0))
+        dH = max(dH, abs(_H(v, E, w, grid) - H0) / H0)
+    gauss = float(jnp.max(jnp.abs(E - pic.gauss_field(x, w, grid))))
+    return dP / (EPS * scale), dH, gauss
+
+
+def test_momentum_round_off_with_the_self_force_removed():
+    """The forces minus (sum F) c with c . dx = 0, sum c = 1: x-momentum to round-off (in units
+    of eps sum|w v|), the energy balance and Gauss's law untouched (alpha = 0.2, nonlinear)."""
+    dP, dH, gauss = _momentum_run(True)
+    assert dP < 20, dP
+    assert dH < 20 * EPS and gauss < 1e-13
+    # negative control: the uncorrected forces carry the grid self-force
+    dP_bad, dH_bad, _ = _momentum_run(False)
+    assert dP_bad > 1e6, dP_bad
+    assert dH_bad < 20 * EPS  # energy is exact either way
+
+
+def test_momentum_correction_identities(rng):
+    F, d, w = rng.normal(size=50), rng.normal(size=50), rng.uniform(0.5, 1.5, 50)
+    Ft = F - np.asarray(pic.momentum_correction(F, d, w))
+    assert abs(Ft.sum()) < 1e-13 and abs(Ft @ d - F @ d) < 1e-13
+    # degenerate cases: no displacement (c = w / sum w), equal displacements (no correction)
+    Fz = F - np.asarray(pic.momentum_correction(F, 0 * d, w))
+    assert abs(Fz.sum()) < 1e-13
+    assert np.all(np.asarray(pic.momentum_correction(F, np.full(50, 0.3), np.ones(50))) == 0)
+
+
 def test_fit_on_synthetic_signal():
     t = np.arange(0, 30, 0.1)
     rng = np.random.default_rng(1)
@@ -117,4 +154,5 @@ def test_collisionless_landau_damping(collisionless):
     assert np.max(np.abs(E - E[0])) / E[0] < 1e-12
     P = r["momentum"]
     assert np.max(np.abs(P[:, 1] - P[0, 1])) < 1e-14  # y-momentum: exact
-    assert np.max(np.abs(P[:, 0] - P[0, 0])) < 1e-3  # x-momentum: aliasing error only
+    scale = np.sum(np.abs(r["final"][1])) * 4 * np.pi / 20000
+    assert np.max(np.abs(P[:, 0] - P[0, 0])) < 100 * EPS * scale  # x-momentum: round-off

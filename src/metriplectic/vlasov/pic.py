@@ -35,9 +35,16 @@ References: G. Chen, L. Chacon, D. C. Barnes, J. Comput. Phys. 230 (2011) 7018,
 doi:10.1016/j.jcp.2011.05.031; M. Kraus et al., J. Plasma Phys. 83 (2017) 905830401
 (GEMPIC), doi:10.1017/S002237781700040X.
 
-What is *not* exact: the grid breaks continuous translation invariance, so the total x-momentum
+Momentum: the grid breaks continuous translation invariance, so the uncorrected total x-momentum
 :math:`\sum_i w_i v_{x,i}` is conserved only up to the discretisation (aliasing) error, as in every
-grid PIC scheme that conserves energy exactly. The y-momentum is untouched by this step.
+grid PIC scheme that conserves energy exactly. The step therefore replaces the forces
+:math:`F_i = w_i\langle\bar E\rangle_i` by :math:`\tilde F = F - (\sum_j F_j)\,c` with
+:math:`c\cdot\Delta x = 0`, :math:`\sum_i c_i = 1` (:func:`momentum_correction`): the work
+:math:`\sum_i\tilde F_i\Delta x_i = \sum_i F_i\Delta x_i` and hence the energy balance are
+unchanged, and :math:`\sum_i w_i\Delta v_{x,i} = -\Delta t\sum_i\tilde F_i = 0`, so the total
+x-momentum is conserved to round-off (a discrete gradient preserving a second integral:
+R. I. McLachlan, G. R. W. Quispel, N. Robidoux, Phil. Trans. R. Soc. A 357 (1999) 1021,
+doi:10.1098/rsta.1999.0363). The y-momentum is untouched by this step.
 """
 
 from __future__ import annotations
@@ -53,7 +60,7 @@ from .._jax import enable_x64
 enable_x64()
 
 __all__ = ["Grid", "density", "gauss_field", "field_energy", "kinetic_energy", "mode",
-           "hamiltonian_step", "segments_needed"]
+           "hamiltonian_step", "momentum_correction", "segments_needed"]
 
 
 @dataclass(frozen=True)
@@ -134,10 +141,31 @@ def _interp(E, s, M):
     return (1 - f) * E[m % M] + f * E[(m + 1) % M]
 
 
-def hamiltonian_step(x, v, E, w, dt, grid: Grid, nseg: int, maxit: int = 60):
+def momentum_correction(F, d, w):
+    r"""The part :math:`(\sum_j F_j)\,c` to subtract from the forces ``F`` so that they sum to
+    zero without changing their work on the displacements ``d``.
+
+    :math:`c_i = (w_i - \beta d_i)/(\sum w - \beta\sum d)`, :math:`\beta = \sum w d/\sum d^2`,
+    satisfies :math:`c\cdot d = 0` and :math:`\sum c = 1`, so :math:`\tilde F = F - (\sum F)c`
+    has :math:`\sum\tilde F = 0` and :math:`\tilde F\cdot d = F\cdot d`. Degenerate cases: with
+    :math:`d = 0` (no displacement) :math:`c = w/\sum w`; when the denominator vanishes (every
+    displacement equal, so that no such :math:`c` exists) no correction is made."""
+    W = jnp.sum(w)
+    d2 = jnp.sum(d * d)
+    beta = jnp.where(d2 > 0, jnp.sum(w * d) / jnp.where(d2 > 0, d2, 1.0), 0.0)
+    den = W - beta * jnp.sum(d)
+    ok = jnp.abs(den) > 1e-8 * W
+    c = (w - beta * d) / jnp.where(ok, den, 1.0)
+    return jnp.where(ok, jnp.sum(F), 0.0) * c
+
+
+def hamiltonian_step(x, v, E, w, dt, grid: Grid, nseg: int, maxit: int = 60,
+                     momentum: bool = True):
     """One energy-conserving step of length ``dt``; returns ``x, v, E, iterations, residual,
     max_cells`` (``max_cells``: the largest path length in cells, which must stay below
-    ``nseg - 1``)."""
+    ``nseg - 1``). ``momentum=True`` removes the grid self-force from the particle forces by
+    :func:`momentum_correction` (total x-momentum then conserved to round-off, the energy
+    balance unchanged); ``momentum=False`` is the uncorrected scheme."""
     M, dx = grid.cells, grid.dx
     sa = x / dx - 0.5
     vx = v[:, 0]
@@ -154,6 +182,8 @@ def hamiltonian_step(x, v, E, w, dt, grid: Grid, nseg: int, maxit: int = 60):
         ssum = jnp.sum(length, axis=1)
         avg = jnp.where(ssum > 0, jnp.sum(length * Eseg, axis=1) / jnp.where(ssum > 0, ssum, 1.0),
                         _interp(Eb, sa, M))
+        if momentum:
+            avg = avg - momentum_correction(w * avg, dt * vbar, w) / w
         return vx - 0.5 * dt * avg, E_new, avg, tot
 
     def cond(c):

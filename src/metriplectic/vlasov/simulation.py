@@ -4,8 +4,8 @@ One step of length :math:`\Delta t` is :math:`\Phi^H_{\Delta t/2}\circ\Phi^C_{\D
 \Phi^H_{\Delta t/2}` (:mod:`.pic` and :mod:`.collisions`); without collisions it is one
 :math:`\Phi^H_{\Delta t}`. Both sub-steps conserve the energy
 :math:`H = \sum\tfrac12 w|v|^2 + \tfrac12\Delta x\sum E^2` to round-off, so the composition does.
-The y-momentum is conserved by both exactly; the x-momentum by the collisions exactly and by the
-PIC sub-step up to the grid's aliasing error (see :mod:`.pic`).
+Both conserve the total momentum to round-off as well (the PIC sub-step after removing the grid
+self-force from the particle forces, see :mod:`.pic`).
 """
 
 from __future__ import annotations
