@@ -33,6 +33,7 @@ if TYPE_CHECKING:  # the eager imports, for type checkers and readers
     from .state import StateLayout
     from .system import MetriplecticSystem, Observable
     from .trajectory import Trajectory
+    from .vlasov.system import vlasov_system
 
 #: Public name -> the module that defines it (relative to this package).
 _EXPORTS: dict[str, str] = {
@@ -60,6 +61,7 @@ _EXPORTS: dict[str, str] = {
     "Observable": ".system",
     "Trajectory": ".trajectory",
     "integrate_ensemble": "._ensemble",
+    "vlasov_system": ".vlasov.system",
 }
 
 __all__ = [
@@ -88,6 +90,7 @@ __all__ = [
     "se3_structure_constants",
     "simulate_control",
     "so3_structure_constants",
+    "vlasov_system",
 ]
 
 

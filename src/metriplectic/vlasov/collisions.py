@@ -57,8 +57,9 @@ from .._jax import enable_x64
 
 enable_x64()
 
-__all__ = ["VelocityMesh", "anderson", "cell_index", "entropy_cells", "entropy", "collision_field",
-           "collision_field_pairs", "collision_step"]
+__all__ = ["KERNELS", "VelocityMesh", "anderson", "cell_index", "cell_slots", "collision_field",
+           "collision_field_cells", "collision_field_pairs", "collision_step", "entropy",
+           "entropy_cells", "field", "kernel_gamma"]
 
 
 @dataclass(frozen=True)
@@ -161,13 +162,69 @@ def collision_field(v, g, w, cell, cells: int, dx: float, C: float):
     return (C / dx) * (term1 - term2)
 
 
-def collision_field_pairs(v, g, w, cell, dx: float, C: float):
+KERNELS = {"maxwell": 0.0, "coulomb": -3.0}
+
+
+def kernel_gamma(kernel: str) -> float:
+    """The exponent ``gamma`` of ``A(z) = C |z|^gamma (|z|^2 I - z z^T)`` for a kernel name."""
+    if kernel not in KERNELS:
+        raise ValueError(f"kernel: expected one of {sorted(KERNELS)}, got {kernel!r}")
+    return KERNELS[kernel]
+
+
+def cell_slots(cell, cells: int, cap: int):
+    """Slot of every particle in a ``(cells, cap)`` table of the cells' members (sorted by
+    cell, stable), and the largest cell occupancy (the table is valid when it is ``<= cap``)."""
+    n = cell.shape[0]
+    order = jnp.argsort(cell, stable=True)
+    cs = cell[order]
+    counts = jnp.bincount(cell, length=cells)
+    starts = jnp.cumsum(counts) - counts
+    rank = jnp.arange(n) - starts[cs]
+    slot = jnp.zeros(n, jnp.int32).at[order].set((cs * cap + rank).astype(jnp.int32))
+    return slot, jnp.max(counts)
+
+
+def collision_field_cells(v, g, w, cell, cells: int, dx: float, C: float, gamma: float,
+                          cap: int, tile: int = 256):
+    r"""The cell-local field :math:`\Delta x^{-1}\sum_{j\in c(i)} w_j A(v_i - v_j)(g_i - g_j)` for
+    any kernel exponent, by explicit pair sums inside each cell: the members of each cell are
+    gathered into a ``(cells, cap)`` table (zero-weight padding, which adds nothing) and the
+    tiled pair reduction of :func:`metriplectic.landau.kernel.pair_apply` runs on every cell.
+    Cost :math:`O(\sum_c n_c^2)`. Particles beyond ``cap`` in a cell would be dropped: the
+    caller checks the occupancy returned by :func:`cell_slots`."""
+    from ..landau.kernel import pair_apply
+
+    slot, _ = cell_slots(cell, cells, cap)
+    tab = lambda a, fill=0.0: (jnp.full((cells * cap,) + a.shape[1:], fill, a.dtype)  # noqa: E731
+                               .at[slot].set(a, mode="drop").reshape((cells, cap) + a.shape[1:]))
+    vt, gt, wt = tab(v), tab(g), tab(w)
+    out = jax.vmap(lambda vv, gg, ww: pair_apply(vv, gg, vv, gg, ww, C, gamma,
+                                                 tile=min(tile, cap)))(vt, gt, wt)
+    return out.reshape(cells * cap, 2)[slot] / dx
+
+
+def field(v, g, w, cell, cells: int, dx: float, C: float, gamma: float = 0.0,
+          cap: int | None = None):
+    """The collision field for the kernel exponent ``gamma``: the moment form for Maxwell
+    molecules (``gamma = 0``), cell-local pair sums otherwise (``cap``: the table width,
+    default all particles)."""
+    if gamma == 0:
+        return collision_field(v, g, w, cell, cells, dx, C)
+    return collision_field_cells(v, g, w, cell, cells, dx, C, gamma,
+                                 int(cap or v.shape[0]))
+
+
+def collision_field_pairs(v, g, w, cell, dx: float, C: float, gamma: float = 0.0):
     """The same field by the explicit pair sum (O(N^2) memory; for tests on small N only)."""
     z = v[:, None, :] - v[None, :, :]
     dg = g[:, None, :] - g[None, :, :]
     same = (cell[:, None] == cell[None, :]).astype(v.dtype)
     z2 = jnp.sum(z * z, axis=-1)
     Adg = z2[..., None] * dg - z * jnp.sum(z * dg, axis=-1)[..., None]
+    if gamma != 0:
+        pos = z2 > 0
+        Adg = Adg * jnp.where(pos, jnp.where(pos, z2, 1.0) ** (0.5 * gamma), 0.0)[..., None]
     return (C / dx) * jnp.sum((same * w[None, :])[..., None] * Adg, axis=1)
 
 
@@ -212,7 +269,7 @@ def anderson(G, x0, maxit: int = 80, memory: int = 5):
 
 
 def collision_step(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMesh,
-                   maxit: int = 80, memory: int = 5):
+                   maxit: int = 80, memory: int = 5, gamma: float = 0.0, cap: int | None = None):
     """One discrete-gradient collision step; returns ``v', iterations, residual``.
 
     The implicit equation is solved by Anderson acceleration of the fixed-point map to
@@ -229,15 +286,16 @@ def collision_step(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMesh,
         lin = _csum(jnp.sum(gs * d, axis=1), cell, cells)
         corr = jnp.where(d2 > 0, (S_c(vp) - S0 - lin) / jnp.where(d2 > 0, d2, 1.0), 0.0)
         gbar = gs + corr[cell][:, None] * d
-        return v + dt * collision_field(vb, gbar / w[:, None], w, cell, cells, dx, C)
+        return v + dt * field(vb, gbar / w[:, None], w, cell, cells, dx, C, gamma, cap)
 
-    vp0 = v + dt * collision_field(v, grad_S(v) / w[:, None], w, cell, cells, dx, C)
+    vp0 = v + dt * field(v, grad_S(v) / w[:, None], w, cell, cells, dx, C, gamma, cap)
     vp, it, err = anderson(update, vp0, maxit=maxit, memory=memory)
     return update(vp), it, err
 
 
 def collision_advance(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMesh,
-                      substeps: int = 1, refinements: int = 3, memory: int = 3):
+                      substeps: int = 1, refinements: int = 3, memory: int = 3,
+                      gamma: float = 0.0, cap: int | None = None):
     """The collision sub-step of length ``dt``: ``substeps`` discrete-gradient steps, halved up to
     ``refinements`` times while the fixed-point residual stays above round-off (an unconverged
     implicit solve would break the exact energy balance). Returns ``v', sweeps, residual,
@@ -249,7 +307,8 @@ def collision_advance(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMe
         # n pieces of dt/n; n is traced, so one compiled collision step serves every level
         def piece(_, c):
             u, sweeps, res = c
-            u, it, r = collision_step(u, w, cell, dt / n, C, cells, dx, mesh, memory=memory)
+            u, it, r = collision_step(u, w, cell, dt / n, C, cells, dx, mesh, memory=memory,
+                                      gamma=gamma, cap=cap)
             return u, sweeps + it, jnp.maximum(res, r)
 
         return jax.lax.fori_loop(0, n, piece, (v, 0, zero))

@@ -140,30 +140,20 @@ def relaxation(particles: int = 4000, cells: int = 4, collisions: float = 0.1,
 
 
 def structure_diagnostics(x, v, w, length: float, cells: int, collisions: float,
-                          h: float = 0.6) -> dict[str, float]:
+                          h: float = 0.6, kernel: str = "maxwell") -> dict[str, float]:
     r"""Sizes of :math:`J\nabla S`, :math:`J\nabla H`, :math:`\mathsf G\nabla H` and
-    :math:`\mathsf G\nabla S` at one state (flat Euclidean norms).
+    :math:`\mathsf G\nabla S` at one state (flat Euclidean norms), from the
+    :class:`metriplectic.MetriplecticSystem` of :mod:`.system` (``C = 1`` when ``collisions``
+    is 0, for scale).
 
     The particle bracket :math:`\{F, G\} = \sum_i w_i^{-1}(F_{x_i}G_{v_{x,i}} - F_{v_{x,i}}G_{x_i})`
     gives :math:`J\nabla S = (S_{v_x}/w, -S_x/w)`: the regularised entropy is a function of the
     velocities, so :math:`J\nabla S \neq 0` and the entropy is not a Casimir. The system is
     metriplectic only in the weaker split sense (each sub-step keeps its own structure).
     """
-    grid = pic.Grid(float(length), int(cells))
-    x = jnp.asarray(x, float)
-    v = jnp.asarray(v, float)
-    w = jnp.asarray(w, float)
-    mesh = col.VelocityMesh.covering(float(np.max(np.abs(np.asarray(v)))), h)
-    cell = col.cell_index(x, grid.dx, cells)
-    gS = jax.grad(lambda u: col.entropy(u, w, cell, cells, grid.dx, mesh))(v)
-    # grad_x H by differentiating the field energy of the Gauss field of the positions
-    gHx = jax.grad(lambda y: pic.field_energy(pic.gauss_field(y, w, grid), grid))(x)
-    JgradS = jnp.sqrt(jnp.sum((gS[:, 0] / w) ** 2))
-    JgradH = jnp.sqrt(jnp.sum(v[:, 0] ** 2) + jnp.sum((gHx / w) ** 2))
-    Cn = collisions if collisions > 0 else 1.0
-    GgradH = col.collision_field(v, v, w, cell, cells, grid.dx, Cn)
-    GgradS = col.collision_field(v, gS / w[:, None], w, cell, cells, grid.dx, Cn)
-    return {"J_grad_S": float(JgradS), "J_grad_H": float(JgradH),
-            "G_grad_H": float(jnp.sqrt(jnp.sum(GgradH**2))),
-            "G_grad_S": float(jnp.sqrt(jnp.sum(GgradS**2))),
-            "entropy_is_casimir": False}
+    from .system import structure_report, vlasov_system
+
+    v = np.asarray(v, float)
+    system = vlasov_system(w, length, cells, collisions if collisions > 0 else 1.0, h,
+                           vmax=float(np.max(np.abs(v))), kernel=kernel)
+    return structure_report(system, {"x": np.asarray(x, float), "v": v})
