@@ -119,7 +119,13 @@ def _csum(a, cell, cells):
     return jax.ops.segment_sum(a, cell, num_segments=cells)
 
 
-def collision_field(v, g, w, cell, cells: int, dx: float, C: float):
+def cell_mean(v, w, cell, cells: int):
+    """The weighted mean velocity of each cell, shape ``(cells, 2)`` (0 in an empty cell)."""
+    s = _csum(jnp.concatenate([w[:, None], w[:, None] * v], axis=1), cell, cells)
+    return s[:, 1:] / jnp.where(s[:, :1] > 0, s[:, :1], 1.0)
+
+
+def collision_field(v, g, w, cell, cells: int, dx: float, C: float, u=None):
     r""":math:`\dot v_i = \Delta x^{-1}\sum_{j\in c(i)} w_j A(v_i - v_j)(g_i - g_j)` by moments.
 
     With :math:`a = v_i`, :math:`p = g_i` (relative to the cell mean velocity) and sums over
@@ -134,30 +140,36 @@ def collision_field(v, g, w, cell, cells: int, dx: float, C: float):
 
     :math:`Y_1 = \sum w b`, :math:`Y_2 = \sum w|b|^2`, :math:`G_1 = \sum w q`,
     :math:`M_{gy} = \sum w q b^T`, :math:`R = \sum w|b|^2 q`, :math:`T = \sum w b b^T`,
-    :math:`K = \sum w b (b\cdot q)`.
+    :math:`K = \sum w b (b\cdot q)`, all gathered in one segment sum. ``u`` (cells, 2): the
+    velocity each cell's velocities are measured from (default its mean; the field does not
+    depend on it in exact arithmetic, the choice only keeps the cancellations small).
     """
-    Wc = _csum(w, cell, cells)
-    u = _csum(w[:, None] * v, cell, cells) / jnp.where(Wc > 0, Wc, 1.0)[:, None]
+    if u is None:
+        u = cell_mean(v, w, cell, cells)
     a = v - u[cell]
     p = g
-    wa = w[:, None] * a
-    Y1 = _csum(wa, cell, cells)
     a2 = jnp.sum(a * a, axis=1)
-    Y2 = _csum(w * a2, cell, cells)
-    G1 = _csum(w[:, None] * p, cell, cells)
-    Mgy = _csum(w[:, None, None] * p[:, :, None] * a[:, None, :], cell, cells)
-    R = _csum((w * a2)[:, None] * p, cell, cells)
-    T = _csum(w[:, None, None] * a[:, :, None] * a[:, None, :], cell, cells)
-    K = _csum(wa * jnp.sum(a * p, axis=1)[:, None], cell, cells)
-    W_, Y1_, Y2_, G1_ = Wc[cell], Y1[cell], Y2[cell], G1[cell]
-    Mgy_, R_, T_, K_ = Mgy[cell], R[cell], T[cell], K[cell]
+    ap = jnp.sum(a * p, axis=1)
+    # all cell moments in one segment sum: W, Y1 (2), Y2, G1 (2), Mgy (4), R (2), T (3), K (2)
+    cols = jnp.stack([w, w * a[:, 0], w * a[:, 1], w * a2, w * p[:, 0], w * p[:, 1],
+                      w * p[:, 0] * a[:, 0], w * p[:, 0] * a[:, 1], w * p[:, 1] * a[:, 0],
+                      w * p[:, 1] * a[:, 1], w * a2 * p[:, 0], w * a2 * p[:, 1],
+                      w * a[:, 0] ** 2, w * a[:, 0] * a[:, 1], w * a[:, 1] ** 2,
+                      w * a[:, 0] * ap, w * a[:, 1] * ap], axis=1)
+    mom = _csum(cols, cell, cells)[cell]
+    W_ = mom[:, 0]
+    Y1_, Y2_, G1_ = mom[:, 1:3], mom[:, 3], mom[:, 4:6]
+    Mgy_ = mom[:, 6:10].reshape(-1, 2, 2)
+    R_ = mom[:, 10:12]
+    T_ = jnp.stack([mom[:, 12], mom[:, 13], mom[:, 13], mom[:, 14]], axis=1).reshape(-1, 2, 2)
+    K_ = mom[:, 15:17]
     dot = lambda x, y: jnp.sum(x * y, axis=-1)  # noqa: E731
     mv = lambda m, x: jnp.einsum("nkl,nl->nk", m, x)  # noqa: E731
     mtv = lambda m, x: jnp.einsum("nlk,nl->nk", m, x)  # noqa: E731
     term1 = (p * (W_ * a2 - 2 * dot(a, Y1_) + Y2_)[:, None] - a2[:, None] * G1_
              + 2 * mv(Mgy_, a) - R_)
     trM = Mgy_[:, 0, 0] + Mgy_[:, 1, 1]
-    term2 = (dot(a, p)[:, None] * (W_[:, None] * a - Y1_) - a * dot(a, G1_)[:, None]
+    term2 = (ap[:, None] * (W_[:, None] * a - Y1_) - a * dot(a, G1_)[:, None]
              + mtv(Mgy_, a) - a * dot(Y1_, p)[:, None] + mv(T_, p) + a * trM[:, None] - K_)
     return (C / dx) * (term1 - term2)
 
@@ -205,12 +217,12 @@ def collision_field_cells(v, g, w, cell, cells: int, dx: float, C: float, gamma:
 
 
 def field(v, g, w, cell, cells: int, dx: float, C: float, gamma: float = 0.0,
-          cap: int | None = None):
+          cap: int | None = None, u=None):
     """The collision field for the kernel exponent ``gamma``: the moment form for Maxwell
     molecules (``gamma = 0``), cell-local pair sums otherwise (``cap``: the table width,
     default all particles)."""
     if gamma == 0:
-        return collision_field(v, g, w, cell, cells, dx, C)
+        return collision_field(v, g, w, cell, cells, dx, C, u)
     return collision_field_cells(v, g, w, cell, cells, dx, C, gamma,
                                  int(cap or v.shape[0]))
 
@@ -228,9 +240,12 @@ def collision_field_pairs(v, g, w, cell, dx: float, C: float, gamma: float = 0.0
     return (C / dx) * jnp.sum((same * w[None, :])[..., None] * Adg, axis=1)
 
 
-def anderson(G, x0, maxit: int = 80, memory: int = 5):
+def anderson(G, x0, maxit: int = 80, memory: int = 5, target: float = 0.0, patience: int = 4):
     """Fixed point ``x = G(x)`` by Anderson acceleration (type II, ``memory`` last differences),
-    iterated until the update stops shrinking (round-off). ``memory=0`` is plain Picard.
+    iterated to round-off: until ``max|G(x) - x| <= target``, or until the best residual has not
+    improved for ``patience`` sweeps (the round-off floor; Anderson residuals are not monotone,
+    so one rise is no reason to stop), or ``maxit`` sweeps. Returns the best iterate.
+    ``memory=0`` is plain Picard.
     Reference: H. F. Walker, P. Ni, SIAM J. Numer. Anal. 49 (2011) 1715, doi:10.1137/10078356X.
     Returns ``x, iterations, max|G(x) - x|``."""
     shape = x0.shape
@@ -241,14 +256,14 @@ def anderson(G, x0, maxit: int = 80, memory: int = 5):
     f0 = g0 - flat(x0)
     dF = jnp.zeros((m, n), x0.dtype)
     dG = jnp.zeros((m, n), x0.dtype)
-    inf = jnp.asarray(jnp.inf, x0.dtype)
+    err0 = jnp.max(jnp.abs(f0))
 
     def cond(c):
-        *_, err, err_prev, it = c
-        return (it < maxit) & (err > 0) & ((err < err_prev) | (it < 3))
+        *_, best_err, since, it = c
+        return (it < maxit) & (best_err > target) & (since < patience)
 
     def body(c):
-        x, g, f, dF, dG, err, _, it = c
+        x, g, f, dF, dG, best_x, best_err, since, it = c
         if memory > 0:
             # least squares min |f - dF^T gamma| on the stored differences (Tikhonov-guarded)
             A = dF @ dF.T
@@ -261,35 +276,44 @@ def anderson(G, x0, maxit: int = 80, memory: int = 5):
         f_new = g_new - x_new
         dF = jnp.roll(dF, 1, axis=0).at[0].set(f_new - f)
         dG = jnp.roll(dG, 1, axis=0).at[0].set(g_new - g)
-        return x_new, g_new, f_new, dF, dG, jnp.max(jnp.abs(f_new)), err, it + 1
+        err = jnp.max(jnp.abs(f_new))
+        better = err < best_err
+        best_x = jnp.where(better, x_new, best_x)
+        return (x_new, g_new, f_new, dF, dG, best_x, jnp.minimum(err, best_err),
+                jnp.where(better, 0, since + 1), it + 1)
 
-    init = (flat(x0), g0, f0, dF, dG, jnp.max(jnp.abs(f0)), inf, 1)
-    x, g, f, *_, err, _, it = jax.lax.while_loop(cond, body, init)
+    init = (flat(x0), g0, f0, dF, dG, flat(x0), err0, 0, 1)
+    *_, x, err, _, it = jax.lax.while_loop(cond, body, init)
     return x.reshape(shape), it, err
 
 
 def collision_step(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMesh,
-                   maxit: int = 80, memory: int = 5, gamma: float = 0.0, cap: int | None = None):
+                   maxit: int = 80, memory: int = 5, gamma: float = 0.0, cap: int | None = None,
+                   target: float = 0.0):
     """One discrete-gradient collision step; returns ``v', iterations, residual``.
 
     The implicit equation is solved by Anderson acceleration of the fixed-point map to
-    round-off (plain Picard iteration, ``memory=0``, needs three to four times more sweeps)."""
+    round-off (plain Picard iteration, ``memory=0``, needs three to four times more sweeps);
+    ``target``: a residual at which to stop early (0: to the round-off floor)."""
     S_c = lambda u: entropy_cells(u, w, cell, cells, dx, mesh)  # noqa: E731
     grad_S = jax.grad(lambda u: jnp.sum(S_c(u)))
     S0 = S_c(v)
+    # every sweep conserves each cell's momentum, so the mean is fixed: computed once
+    u = cell_mean(v, w, cell, cells)
 
     def update(vp):
         d = vp - v
         vb = 0.5 * (v + vp)
         gs = grad_S(vb)
-        d2 = _csum(jnp.sum(d * d, axis=1), cell, cells)
-        lin = _csum(jnp.sum(gs * d, axis=1), cell, cells)
+        sums = _csum(jnp.stack([jnp.sum(d * d, axis=1), jnp.sum(gs * d, axis=1)], axis=1),
+                     cell, cells)
+        d2, lin = sums[:, 0], sums[:, 1]
         corr = jnp.where(d2 > 0, (S_c(vp) - S0 - lin) / jnp.where(d2 > 0, d2, 1.0), 0.0)
         gbar = gs + corr[cell][:, None] * d
-        return v + dt * field(vb, gbar / w[:, None], w, cell, cells, dx, C, gamma, cap)
+        return v + dt * field(vb, gbar / w[:, None], w, cell, cells, dx, C, gamma, cap, u)
 
-    vp0 = v + dt * field(v, grad_S(v) / w[:, None], w, cell, cells, dx, C, gamma, cap)
-    vp, it, err = anderson(update, vp0, maxit=maxit, memory=memory)
+    vp0 = v + dt * field(v, grad_S(v) / w[:, None], w, cell, cells, dx, C, gamma, cap, u)
+    vp, it, err = anderson(update, vp0, maxit=maxit, memory=memory, target=target)
     return update(vp), it, err
 
 
@@ -298,8 +322,8 @@ def collision_advance(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMe
                       gamma: float = 0.0, cap: int | None = None):
     """The collision sub-step of length ``dt``: ``substeps`` discrete-gradient steps, halved up to
     ``refinements`` times while the fixed-point residual stays above round-off (an unconverged
-    implicit solve would break the exact energy balance). Returns ``v', sweeps, residual,
-    steps used``."""
+    implicit solve would break the exact energy balance). Returns ``v', sweeps (all attempts),
+    residual, steps used``."""
     tol = 1e-12 * (1.0 + jnp.max(jnp.abs(v)))
     zero = jnp.asarray(0.0, v.dtype)
 
@@ -308,19 +332,20 @@ def collision_advance(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMe
         def piece(_, c):
             u, sweeps, res = c
             u, it, r = collision_step(u, w, cell, dt / n, C, cells, dx, mesh, memory=memory,
-                                      gamma=gamma, cap=cap)
+                                      gamma=gamma, cap=cap, target=0.1 * tol)
             return u, sweeps + it, jnp.maximum(res, r)
 
         return jax.lax.fori_loop(0, n, piece, (v, 0, zero))
 
     def cond(c):
-        level, (_, _, res) = c
+        level, (_, _, res), _ = c
         return (level <= refinements) & (res > tol)
 
     def body(c):
-        level, _ = c
-        return level + 1, attempt(substeps * 2**level)
+        level, _, total = c
+        out = attempt(substeps * 2**level)
+        return level + 1, out, total + out[1]
 
     first = attempt(jnp.asarray(substeps))
-    level, (u, sweeps, res) = jax.lax.while_loop(cond, body, (1, first))
+    level, (u, _, res), sweeps = jax.lax.while_loop(cond, body, (1, first, first[1]))
     return u, sweeps, res, substeps * 2 ** (level - 1)
