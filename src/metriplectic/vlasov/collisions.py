@@ -157,20 +157,24 @@ def collision_field(v, g, w, cell, cells: int, dx: float, C: float, u=None):
                       w * a[:, 0] ** 2, w * a[:, 0] * a[:, 1], w * a[:, 1] ** 2,
                       w * a[:, 0] * ap, w * a[:, 1] * ap], axis=1)
     mom = _csum(cols, cell, cells)[cell]
-    W_ = mom[:, 0]
-    Y1_, Y2_, G1_ = mom[:, 1:3], mom[:, 3], mom[:, 4:6]
-    Mgy_ = mom[:, 6:10].reshape(-1, 2, 2)
-    R_ = mom[:, 10:12]
-    T_ = jnp.stack([mom[:, 12], mom[:, 13], mom[:, 13], mom[:, 14]], axis=1).reshape(-1, 2, 2)
-    K_ = mom[:, 15:17]
-    dot = lambda x, y: jnp.sum(x * y, axis=-1)  # noqa: E731
-    mv = lambda m, x: jnp.einsum("nkl,nl->nk", m, x)  # noqa: E731
-    mtv = lambda m, x: jnp.einsum("nlk,nl->nk", m, x)  # noqa: E731
-    term1 = (p * (W_ * a2 - 2 * dot(a, Y1_) + Y2_)[:, None] - a2[:, None] * G1_
-             + 2 * mv(Mgy_, a) - R_)
-    trM = Mgy_[:, 0, 0] + Mgy_[:, 1, 1]
-    term2 = (ap[:, None] * (W_[:, None] * a - Y1_) - a * dot(a, G1_)[:, None]
-             + mtv(Mgy_, a) - a * dot(Y1_, p)[:, None] + mv(T_, p) + a * trM[:, None] - K_)
+    W_, y1x, y1y, Y2_, g1x, g1y = (mom[:, k] for k in range(6))
+    mxx, mxy, myx, myy, rx, ry, txx, txy, tyy, kx, ky = (mom[:, k] for k in range(6, 17))
+    ax, ay, px, py = a[:, 0], a[:, 1], p[:, 0], p[:, 1]
+    # written out by component (batched 2 x 2 products are slow on the CPU)
+    s1 = W_ * a2 - 2 * (ax * y1x + ay * y1y) + Y2_
+    mga_x, mga_y = mxx * ax + mxy * ay, myx * ax + myy * ay      # M_gy a
+    mgta_x, mgta_y = mxx * ax + myx * ay, mxy * ax + myy * ay    # M_gy^T a
+    adg = ax * g1x + ay * g1y
+    ydp = y1x * px + y1y * py
+    trM = mxx + myy
+    t1x = px * s1 - a2 * g1x + 2 * mga_x - rx
+    t1y = py * s1 - a2 * g1y + 2 * mga_y - ry
+    t2x = (ap * (W_ * ax - y1x) - ax * adg + mgta_x - ax * ydp + txx * px + txy * py
+           + ax * trM - kx)
+    t2y = (ap * (W_ * ay - y1y) - ay * adg + mgta_y - ay * ydp + txy * px + tyy * py
+           + ay * trM - ky)
+    term1 = jnp.stack([t1x, t1y], axis=1)
+    term2 = jnp.stack([t2x, t2y], axis=1)
     return (C / dx) * (term1 - term2)
 
 

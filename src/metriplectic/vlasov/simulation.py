@@ -93,9 +93,13 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
     # w is an argument, not a closure constant: XLA would otherwise constant-fold the deposits
     run_jit = jax.jit(lambda c, w: jax.lax.scan(lambda cc, _: step(cc, w), c, None,
                                                    length=steps))
-    (xf, vf, Ef), series = run_jit((x, v, E0), w)
+    compiled = run_jit.lower((x, v, E0), w).compile()
+    t1, c1 = time.perf_counter(), time.process_time()
+    (xf, vf, Ef), series = compiled((x, v, E0), w)
     jax.block_until_ready(vf)
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t1
+    cpu = time.process_time() - c1
+    compile_s = t1 - t0
     first = {k: np.asarray(val)[None] for k, val in diag(x, v, E0, w).items()}
     out = {k: np.concatenate([first[k], np.asarray(series[k])]) for k in first}
     for k in ("collision_entropy_change", "newton_H", "residual_H", "newton_C", "residual_C",
@@ -108,7 +112,9 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
         raise RuntimeError("a velocity left the entropy mesh: increase its extent (h)")
     out["t"] = dt * np.arange(steps + 1)
     out["energy"] = out["field_energy"] + out["kinetic_energy"]
-    out["wall_s"] = wall
+    out["wall_s"] = wall  # the time steps alone (compilation in compile_s)
+    out["compile_s"] = compile_s
+    out["cpu_s"] = cpu  # processor time of the time steps, all threads
     out["final"] = (np.asarray(xf), np.asarray(vf), np.asarray(Ef))
     out["mesh"] = mesh
     out["grid"] = grid
