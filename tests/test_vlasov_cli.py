@@ -12,7 +12,6 @@ from metriplectic.cli import main
 @pytest.mark.parametrize("argv, needle", [
     (["vlasov", "two-stream"], "PROBLEM"),
     (["vlasov", "landau-damping", "--kernel", "hard-spheres"], "--kernel"),
-    (["vlasov", "landau-damping", "--kernel", "coulomb", "--collisions", "0.1"], "--kernel"),
     (["vlasov", "landau-damping", "--alpha", "1.5"], "--alpha"),
     (["vlasov", "landau-damping", "--collisions", "-1"], "--collisions"),
     (["vlasov", "landau-damping", "--cells", "2"], "--cells"),
@@ -44,3 +43,14 @@ def test_small_run_json_and_files(tmp_path, capsys):
 
     with xr.open_dataset(out, engine="h5netcdf") as ds:
         assert ds["energy"].shape == (21,) and ds.attrs["k"] == 0.5
+
+
+def test_coulomb_kernel_run(capsys):
+    code = main(["vlasov", "landau-damping", "--particles", "512", "--cells", "8",
+                 "--collisions", "0.05", "--kernel", "coulomb", "--t-end", "0.5", "--json"])
+    assert code == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["kernel"] == "coulomb" and rep["energy_error"] < 1e-12
+    assert rep["collision_entropy_change_min"] > 0
+    assert max(rep["momentum_error"]) < 1e-13
+    assert rep["reference"]["gamma"] is None and "Coulomb" in rep["reference"]["source"]

@@ -141,3 +141,51 @@ def test_one_cell_field_matches_the_homogeneous_landau_operator(cloud):
     scale = float(jnp.max(jnp.abs(theirs)))
     assert float(jnp.max(jnp.abs(ours - theirs))) < 1e-13 * scale
     assert float(jnp.max(jnp.abs(ours - pairs))) < 1e-13 * scale
+
+
+def test_coulomb_cell_table_equals_the_pair_sum(cloud):
+    """The Coulomb kernel (gamma = -3) by per-cell tables of the tiled pair reduction equals the
+    explicit O(N^2) pair sum; a table too narrow for the fullest cell drops particles and fails."""
+    v, g, w, cell, cells = cloud
+    fullest = int(np.max(np.bincount(np.asarray(cell), minlength=cells)))
+    a = col.field(v, g, w, cell, cells, 0.3, 0.7, -3.0, cap=fullest + 3)
+    b = col.collision_field_pairs(v, g, w, cell, 0.3, 0.7, -3.0)
+    assert float(jnp.max(jnp.abs(a - b)) / jnp.max(jnp.abs(b))) < 1e-13
+    assert float(jnp.max(jnp.abs(col.field(v, v, w, cell, cells, 0.3, 0.7, -3.0,
+                                          cap=fullest)))) < 1e-12 * float(jnp.max(jnp.abs(b)))
+    narrow = col.field(v, g, w, cell, cells, 0.3, 0.7, -3.0, cap=fullest - 5)
+    assert float(jnp.max(jnp.abs(narrow - b)) / jnp.max(jnp.abs(b))) > 1e-3
+    # the kernel matters: Maxwell molecules give another field
+    m = col.collision_field_pairs(v, g, w, cell, 0.3, 0.7, 0.0)
+    assert float(jnp.max(jnp.abs(m - b)) / jnp.max(jnp.abs(b))) > 0.1
+
+
+def test_coulomb_one_cell_matches_the_homogeneous_landau_operator(cloud):
+    from metriplectic.landau.kernel import apply_metric
+
+    v, g, w, _, _ = cloud
+    one = jnp.zeros(v.shape[0], dtype=jnp.int32)
+    ours = col.field(v, g, w, one, 1, 1.0, 0.3, -3.0)
+    theirs = apply_metric(v, g * w[:, None], w, 0.3, -3.0)
+    assert float(jnp.max(jnp.abs(ours - theirs))) < 1e-13 * float(jnp.max(jnp.abs(theirs)))
+
+
+def test_coulomb_homogeneous_relaxation():
+    """Anisotropic Maxwellian, Coulomb kernel, collisions only: energy and every cell's momentum
+    to round-off, the entropy up in every collision sub-step, the anisotropy falling."""
+    n, cells, tx, ty = 400, 4, 1.5, 0.5
+    r = relaxation(particles=n, cells=cells, collisions=0.2, tx=tx, ty=ty, dt=0.1, t_end=1.0,
+                   kernel="coulomb")
+    E = r["energy"]
+    assert np.max(np.abs(E - E[0])) / E[0] < 1e-13
+    assert np.all(r["collision_entropy_change"] > 0)
+    x0, v0, _ = load_anisotropic(n, 1.0, tx, ty)
+    v1 = r["final"][1]
+    cell = np.asarray(col.cell_index(jnp.asarray(x0), 2 * np.pi / cells, cells))
+    w = np.full(n, 2 * np.pi / n)
+    P = lambda v: np.array([np.sum((w[:, None] * v)[cell == c], axis=0)  # noqa: E731
+                            for c in range(cells)])
+    assert np.max(np.abs(P(v1) - P(v0))) < 1e-13
+    d0 = np.var(v0[:, 0]) - np.var(v0[:, 1])
+    d1 = np.var(v1[:, 0]) - np.var(v1[:, 1])
+    assert 0 < d1 < 0.97 * d0

@@ -25,7 +25,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--cells", type=positive_int, default=32, help="M (default 32)")
     p.add_argument("--collisions", type=finite_float, default=0.0,
                    help="C of A(z) = C |z|^gamma (|z|^2 I - z z^T) (default 0)")
-    p.add_argument("--kernel", default="maxwell", help="maxwell (gamma = 0) or coulomb")
+    p.add_argument("--kernel", default="maxwell",
+                   help="maxwell (gamma = 0, moment form, O(N)) or coulomb (gamma = -3, "
+                   "cell-local pair sums, O(N^2 / M)) (default maxwell)")
     p.add_argument("--dt", type=positive_float, default=0.1, help="time step (default 0.1)")
     p.add_argument("--t-end", type=positive_float, default=30.0, help="final time (default 30)")
     p.add_argument("--mesh-h", type=positive_float, default=0.6,
@@ -44,8 +46,6 @@ def _validate(args: argparse.Namespace) -> None:
         raise UsageError(f"PROBLEM: expected landau-damping, got {args.problem!r}")
     if args.kernel not in ("maxwell", "coulomb"):
         raise UsageError(f"--kernel: expected maxwell or coulomb, got {args.kernel!r}")
-    if args.kernel == "coulomb" and args.collisions > 0:
-        raise UsageError("--kernel coulomb: not implemented yet; use --kernel maxwell")
     if not abs(args.alpha) < 1:
         raise UsageError(f"--alpha: expected |alpha| < 1, got {args.alpha}")
     if args.collisions < 0:
@@ -78,12 +78,14 @@ def run(args: argparse.Namespace) -> int:
         emit_json(rep)
         return 0
     fit, ref = rep["fit"], rep["reference"]
+    theory = (f"theory gamma = {ref['gamma']:+.5f}  omega = {ref['omega']:.5f}  "
+              f"({ref['source']})" if ref["gamma"] is not None else f"theory {ref['source']}")
     sys.stdout.write(
         f"k = {args.k:g}, alpha = {args.alpha:g}, N = {args.particles}, M = {args.cells}, "
-        f"C = {args.collisions:g}, dt = {args.dt:g}, t_end = {args.t_end:g}\n"
+        f"C = {args.collisions:g} ({args.kernel}), dt = {args.dt:g}, t_end = {args.t_end:g}\n"
         f"fit   gamma = {fit['gamma']:+.5f}  omega = {fit['omega']:.5f}  "
         f"window [{fit['window'][0]:.2f}, {fit['window'][1]:.2f}]\n"
-        f"theory gamma = {ref['gamma']:+.5f}  omega = {ref['omega']:.5f}  ({ref['source']})\n"
+        f"{theory}\n"
         f"energy error {rep['energy_error']:.2e} (relative), momentum error "
         f"{rep['momentum_error'][0]:.2e}, {rep['momentum_error'][1]:.2e}, "
         f"wall {rep['wall_s']:.1f} s\n")

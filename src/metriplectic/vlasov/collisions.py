@@ -248,47 +248,49 @@ def anderson(G, x0, maxit: int = 80, memory: int = 5, target: float = 0.0, patie
     """Fixed point ``x = G(x)`` by Anderson acceleration (type II, ``memory`` last differences),
     iterated to round-off: until ``max|G(x) - x| <= target``, or until the best residual has not
     improved for ``patience`` sweeps (the round-off floor; Anderson residuals are not monotone,
-    so one rise is no reason to stop), or ``maxit`` sweeps. Returns the best iterate.
-    ``memory=0`` is plain Picard.
+    so one rise is no reason to stop), or ``maxit`` sweeps. Returns ``G`` of the best iterate
+    (one more fixed-point application, at no extra cost). ``memory=0`` is plain Picard.
     Reference: H. F. Walker, P. Ni, SIAM J. Numer. Anal. 49 (2011) 1715, doi:10.1137/10078356X.
-    Returns ``x, iterations, max|G(x) - x|``."""
+    Returns ``G(x), sweeps, max|G(x) - x|``."""
     shape = x0.shape
     n = x0.size
     m = max(int(memory), 1)
     flat = lambda x: x.reshape(-1)  # noqa: E731
-    g0 = flat(G(x0))
-    f0 = g0 - flat(x0)
+    # the loop starts at x0 itself, so that G appears once in the compiled program: the first
+    # sweep evaluates G(x0) and stores no difference
+    x0f = flat(x0)
     dF = jnp.zeros((m, n), x0.dtype)
     dG = jnp.zeros((m, n), x0.dtype)
-    err0 = jnp.max(jnp.abs(f0))
+    inf = jnp.asarray(jnp.inf, x0.dtype)
 
     def cond(c):
         *_, best_err, since, it = c
         return (it < maxit) & (best_err > target) & (since < patience)
 
     def body(c):
-        x, g, f, dF, dG, best_x, best_err, since, it = c
+        x, g, f, dF, dG, best_g, best_err, since, it = c
         if memory > 0:
             # least squares min |f - dF^T gamma| on the stored differences (Tikhonov-guarded)
             A = dF @ dF.T
             A = A + (1e-14 * jnp.trace(A) + 1e-300) * jnp.eye(m)
             gamma = jnp.linalg.solve(A, dF @ f)
-            x_new = g - gamma @ dG
+            x_new = jnp.where(it == 0, x, g - gamma @ dG)
         else:
-            x_new = g
+            x_new = jnp.where(it == 0, x, g)
         g_new = flat(G(x_new.reshape(shape)))
         f_new = g_new - x_new
-        dF = jnp.roll(dF, 1, axis=0).at[0].set(f_new - f)
-        dG = jnp.roll(dG, 1, axis=0).at[0].set(g_new - g)
+        keep = it > 0
+        dF = jnp.where(keep, jnp.roll(dF, 1, axis=0).at[0].set(f_new - f), dF)
+        dG = jnp.where(keep, jnp.roll(dG, 1, axis=0).at[0].set(g_new - g), dG)
         err = jnp.max(jnp.abs(f_new))
         better = err < best_err
-        best_x = jnp.where(better, x_new, best_x)
-        return (x_new, g_new, f_new, dF, dG, best_x, jnp.minimum(err, best_err),
+        best_g = jnp.where(better, g_new, best_g)
+        return (x_new, g_new, f_new, dF, dG, best_g, jnp.minimum(err, best_err),
                 jnp.where(better, 0, since + 1), it + 1)
 
-    init = (flat(x0), g0, f0, dF, dG, flat(x0), err0, 0, 1)
-    *_, x, err, _, it = jax.lax.while_loop(cond, body, init)
-    return x.reshape(shape), it, err
+    init = (x0f, x0f, jnp.zeros_like(x0f), dF, dG, x0f, inf, 0, 0)
+    *_, g, err, _, it = jax.lax.while_loop(cond, body, init)
+    return g.reshape(shape), it, err
 
 
 def collision_step(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMesh,
@@ -316,9 +318,9 @@ def collision_step(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMesh,
         gbar = gs + corr[cell][:, None] * d
         return v + dt * field(vb, gbar / w[:, None], w, cell, cells, dx, C, gamma, cap, u)
 
-    vp0 = v + dt * field(v, grad_S(v) / w[:, None], w, cell, cells, dx, C, gamma, cap, u)
-    vp, it, err = anderson(update, vp0, maxit=maxit, memory=memory, target=target)
-    return update(vp), it, err
+    # the first sweep from v' = v is the explicit step v + dt G(v) grad S(v)
+    vp, it, err = anderson(update, v, maxit=maxit, memory=memory, target=target)
+    return vp, it, err
 
 
 def collision_advance(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMesh,
@@ -350,6 +352,7 @@ def collision_advance(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMe
         out = attempt(substeps * 2**level)
         return level + 1, out, total + out[1]
 
-    first = attempt(jnp.asarray(substeps))
-    level, (u, _, res), sweeps = jax.lax.while_loop(cond, body, (1, first, first[1]))
+    # one attempt in the compiled program: the loop starts with an infinite residual
+    init = (0, (v, 0, jnp.asarray(jnp.inf, v.dtype)), 0)
+    level, (u, _, res), sweeps = jax.lax.while_loop(cond, body, init)
     return u, sweeps, res, substeps * 2 ** (level - 1)

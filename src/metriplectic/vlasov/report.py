@@ -19,12 +19,14 @@ def landau_report(k: float = 0.5, alpha: float = 0.01, particles: int = 20000, c
                   collisions: float = 0.0, kernel: str = "maxwell", dt: float = 0.1,
                   t_end: float = 30.0, h: float = 0.6, substeps: int = 1) -> dict[str, Any]:
     """Run :func:`~.simulation.landau_damping` and collect series, fit, references, errors."""
-    if kernel != "maxwell" and collisions > 0:
-        raise ValueError(f"kernel: only maxwell is implemented, got {kernel!r}")
     r = landau_damping(k=k, alpha=alpha, particles=particles, cells=cells,
-                       collisions=collisions, dt=dt, t_end=t_end, h=h, substeps=substeps)
+                       collisions=collisions, dt=dt, t_end=t_end, h=h, substeps=substeps,
+                       kernel=kernel)
     fit = fit_damping(r["t"], r["mode1"])
-    if collisions > 0:
+    if collisions > 0 and kernel != "maxwell":
+        om = None
+        source = "none: no linearised reference is computed for the Coulomb kernel"
+    elif collisions > 0:
         om = collisional_root(k, collisions)
         source = "Hermite eigenvalue of the linearised Maxwell-molecule Vlasov-Landau operator"
     else:
@@ -35,7 +37,7 @@ def landau_report(k: float = 0.5, alpha: float = 0.01, particles: int = 20000, c
     from .loading import load_landau
 
     x0, v0, w0 = load_landau(particles, k, alpha)
-    struct = structure_diagnostics(x0, v0, w0, 2 * np.pi / k, cells, collisions, h)
+    struct = structure_diagnostics(x0, v0, w0, 2 * np.pi / k, cells, collisions, h, kernel)
     dS = r["collision_entropy_change"]
     return {
         "problem": "landau-damping",
@@ -45,7 +47,8 @@ def landau_report(k: float = 0.5, alpha: float = 0.01, particles: int = 20000, c
         "energy": E, "momentum": P, "entropy": r["entropy"],
         "mode1_abs": np.abs(r["mode1"]),
         "fit": fit,
-        "reference": {"gamma": om.imag, "omega": om.real, "source": source},
+        "reference": {"gamma": None if om is None else om.imag,
+                      "omega": None if om is None else om.real, "source": source},
         "energy_error": float(np.max(np.abs(E - E[0])) / abs(E[0])),
         "momentum_error": np.max(np.abs(P - P[0]), axis=0),
         "collision_entropy_change_min": float(dS.min()) if collisions > 0 else None,
@@ -57,7 +60,7 @@ def landau_report(k: float = 0.5, alpha: float = 0.01, particles: int = 20000, c
                   "residual_C_max": float(r["residual_C"].max()),
                   "velocity_mesh": {"lo": r["mesh"].lo, "h": r["mesh"].h,
                                     "nodes": r["mesh"].nodes}},
-        "wall_s": r["wall_s"],
+        "wall_s": r["wall_s"], "compile_s": r["compile_s"], "cpu_s": r["cpu_s"],
         "pushes_per_s": particles * (len(r["t"]) - 1) / r["wall_s"],
     }
 
@@ -76,7 +79,8 @@ def write_netcdf(rep: dict[str, Any], path: str | Path) -> None:
         ds.attrs[key] = rep[key]
     for key in ("gamma", "omega"):
         ds.attrs[f"fit_{key}"] = rep["fit"][key]
-        ds.attrs[f"reference_{key}"] = rep["reference"][key]
+        if rep["reference"][key] is not None:
+            ds.attrs[f"reference_{key}"] = rep["reference"][key]
     ds.attrs["fit_window"] = np.asarray(rep["fit"]["window"])
     atomic_write_with(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
 

@@ -25,8 +25,8 @@ __all__ = ["run", "landau_damping", "relaxation", "structure_diagnostics"]
 
 
 def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, steps: int,
-        h: float = 0.6, substeps: int = 1, field: bool = True, maxit: int = 60
-        ) -> dict[str, Any]:
+        h: float = 0.6, substeps: int = 1, field: bool = True, maxit: int = 60,
+        kernel: str = "maxwell", cap: int | None = None) -> dict[str, Any]:
     """Integrate ``steps`` steps from the particles ``x (N,)``, ``v (N, 2)``, ``w (N,)``.
 
     ``field=False`` drops the Hamiltonian sub-step (positions frozen): the homogeneous
@@ -53,6 +53,10 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
     dx = grid.dx
     C = float(collisions)
 
+    gamma = col.kernel_gamma(kernel)
+    if gamma != 0 and cap is None:
+        counts = np.bincount(np.asarray(col.cell_index(x, dx, cells)), minlength=cells)
+        cap = int(min(len(w), int(1.5 * counts.max()) + 16))
     if substeps < 1:
         raise ValueError(f"substeps: expected a positive integer, got {substeps}")
 
@@ -73,7 +77,8 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
             cell = col.cell_index(x, dx, cells)
             s_before = col.entropy(v, w, cell, cells, dx, mesh)
             v, itc, rc, nsub = col.collision_advance(v, w, cell, dt, C, cells, dx, mesh,
-                                                      substeps)
+                                                      substeps, gamma=gamma, cap=cap)
+            occ = jnp.max(jnp.bincount(cell, length=cells))
             s_after = col.entropy(v, w, cell, cells, dx, mesh)
             if field:
                 x, v, E, it2, r2, c2 = pic.hamiltonian_step(x, v, E, w, 0.5 * dt, grid, nseg, maxit)
@@ -83,10 +88,11 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
         else:
             x, v, E, itH, rH, cm = pic.hamiltonian_step(x, v, E, w, dt, grid, nseg, maxit)
             s_before = s_after = zero
-            itc, rc, nsub = 0, zero, 0
+            itc, rc, nsub, occ = 0, zero, 0, 0
         out = diag(x, v, E, w)
         out.update(collision_entropy_change=s_after - s_before, newton_H=itH, residual_H=rH,
-                   newton_C=itc, residual_C=rc, collision_substeps=nsub, max_cells=cm)
+                   newton_C=itc, residual_C=rc, collision_substeps=nsub, max_cells=cm,
+                   occupancy=occ)
         return (x, v, E), out
 
     t0 = time.perf_counter()
@@ -103,11 +109,14 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
     first = {k: np.asarray(val)[None] for k, val in diag(x, v, E0, w).items()}
     out = {k: np.concatenate([first[k], np.asarray(series[k])]) for k in first}
     for k in ("collision_entropy_change", "newton_H", "residual_H", "newton_C", "residual_C",
-              "collision_substeps", "max_cells"):
+              "collision_substeps", "max_cells", "occupancy"):
         out[k] = np.asarray(series[k])
     if np.max(out["max_cells"]) > nseg - 1:
         raise RuntimeError(f"a particle crossed more than {nseg - 1} cells in one step: "
                            "reduce --dt")
+    if gamma != 0 and C > 0 and np.max(out["occupancy"]) > cap:
+        raise RuntimeError(f"a collision cell held {int(np.max(out['occupancy']))} particles, "
+                           f"more than the table width {cap}: pass a larger cap")
     if np.max(out["vmax"]) > mesh.inner:
         raise RuntimeError("a velocity left the entropy mesh: increase its extent (h)")
     out["t"] = dt * np.arange(steps + 1)
@@ -123,25 +132,26 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
 
 def landau_damping(k: float = 0.5, alpha: float = 0.01, particles: int = 20000, cells: int = 32,
                    collisions: float = 0.0, dt: float = 0.1, t_end: float = 30.0,
-                   h: float = 0.6, substeps: int = 1) -> dict[str, Any]:
+                   h: float = 0.6, substeps: int = 1, kernel: str = "maxwell"
+                   ) -> dict[str, Any]:
     """Linear Landau damping from the quiet start of :math:`(1 + \\alpha\\cos kx) M(v)`."""
     if t_end <= 0 or not np.isfinite(t_end):
         raise ValueError(f"t-end: expected a positive time, got {t_end}")
     x, v, w = load_landau(particles, k, alpha)
     steps = max(1, int(round(t_end / dt)))
     return run(x, v, w, length=2 * np.pi / k, cells=cells, collisions=collisions, dt=dt,
-               steps=steps, h=h, substeps=substeps)
+               steps=steps, h=h, substeps=substeps, kernel=kernel)
 
 
 def relaxation(particles: int = 4000, cells: int = 4, collisions: float = 0.1,
                tx: float = 1.5, ty: float = 0.5, dt: float = 0.1, t_end: float = 2.0,
-               h: float = 0.6, substeps: int = 1) -> dict[str, Any]:
+               h: float = 0.6, substeps: int = 1, kernel: str = "maxwell") -> dict[str, Any]:
     """Homogeneous relaxation of an anisotropic Maxwellian (collisions only, no field, the
     positions frozen): the run of :func:`run`, whose ``"final"`` holds the relaxed particles."""
     x, v, w = load_anisotropic(particles, 1.0, tx, ty)
     steps = max(1, int(round(t_end / dt)))
     out = run(x, v, w, length=2 * np.pi, cells=cells, collisions=collisions, dt=dt, steps=steps,
-              h=h, substeps=substeps, field=False)
+              h=h, substeps=substeps, field=False, kernel=kernel)
     return out
 
 
