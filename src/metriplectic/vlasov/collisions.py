@@ -279,9 +279,11 @@ def anderson(G, x0, maxit: int = 80, memory: int = 5, target: float = 0.0, patie
             x_new = jnp.where(it == 0, x, g)
         g_new = flat(G(x_new.reshape(shape)))
         f_new = g_new - x_new
-        keep = it > 0
-        dF = jnp.where(keep, jnp.roll(dF, 1, axis=0).at[0].set(f_new - f), dF)
-        dG = jnp.where(keep, jnp.roll(dG, 1, axis=0).at[0].set(g_new - g), dG)
+        # the newest difference overwrites the oldest (the least squares ignore the order);
+        # the first sweep stores none
+        slot = jnp.where(it > 0, (it - 1) % m, m)
+        dF = dF.at[slot].set(f_new - f, mode="drop")
+        dG = dG.at[slot].set(g_new - g, mode="drop")
         err = jnp.max(jnp.abs(f_new))
         better = err < best_err
         best_g = jnp.where(better, g_new, best_g)
@@ -324,7 +326,7 @@ def collision_step(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMesh,
 
 
 def collision_advance(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMesh,
-                      substeps: int = 1, refinements: int = 3, memory: int = 3,
+                      substeps: int = 1, refinements: int = 3, memory: int = 6,
                       gamma: float = 0.0, cap: int | None = None):
     """The collision sub-step of length ``dt``: ``substeps`` discrete-gradient steps, halved up to
     ``refinements`` times while the fixed-point residual stays above round-off (an unconverged
