@@ -9,13 +9,17 @@ dispersion relation for C = 0; for C > 0 the Hermite eigenvalue of the linearise
 Maxwell-molecule operator, both exact and with the particle scheme's smoothing), the relative
 errors, the energy and momentum errors, the wall time and particle pushes per second. The
 acceptance checks are printed as PASS/FAIL: |dgamma| < 3 %, |domega| < 1 % for C = 0;
-energy 1e-12 relative. The baseline of the speed ratio is the collisionless push rate measured
-in the same run (whole-process cost, JAX compilation included, is printed separately).
+energy 1e-12 relative; momentum to round-off (in units of eps sum|w v|). The baseline of the
+speed ratio is the collisionless push rate measured in the same run; the time steps are timed
+apart from the compilation (printed separately) and the processor time is printed next to the
+wall time with the load average, since the machine may be shared. The last line extrapolates the
+time of N = 1e5 particles to t = 30 with collisions from the measured collisional push rate.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -39,14 +43,12 @@ def main() -> None:
     from metriplectic.vlasov.fit import fit_damping
     from metriplectic.vlasov.simulation import landau_damping
 
-    base_rate = None
+    base_rate = coll_rate = None
     for C in args.collisions:
         n = args.particles if C == 0 else args.collision_particles
         t_end = args.t_end if C == 0 else args.collision_t_end
-        t0 = time.perf_counter()
         r = landau_damping(k=0.5, alpha=0.01, particles=n, cells=args.cells, collisions=C,
                            dt=args.dt, t_end=t_end, h=args.mesh_h)
-        total = time.perf_counter() - t0
         fit = fit_damping(r["t"], r["mode1"])
         if C == 0:
             refs = {"wofz root": landau_root(0.5)}
@@ -57,6 +59,7 @@ def main() -> None:
         E = r["energy"]
         dE = np.max(np.abs(E - E[0])) / E[0]
         dP = np.max(np.abs(r["momentum"] - r["momentum"][0]), axis=0)
+        pscale = np.finfo(float).eps * np.sum(np.abs(r["final"][1])) * 4 * np.pi / n
         steps = len(r["t"]) - 1
         rate = n * steps / r["wall_s"]
         base_rate = rate if C == 0 else base_rate
@@ -72,14 +75,21 @@ def main() -> None:
             print(f"  {name:28s} gamma = {om.imag:+.5f}  omega = {om.real:.5f}  "
                   f"rel. err {eg:.2%} / {ew:.2%} {verdict}")
         print(f"  energy error {dE:.2e} ({'PASS' if dE < 1e-12 else 'FAIL'})  "
-              f"momentum error x {dP[0]:.2e}, y {dP[1]:.2e}")
+              f"momentum error x {dP[0]:.2e}, y {dP[1]:.2e} = {dP.max() / pscale:.2f} eps "
+              f"sum|w v| ({'PASS' if dP.max() < 100 * pscale else 'FAIL'})")
         if C > 0:
             print(f"  min collision entropy change {r['collision_entropy_change'].min():.3e}, "
                   f"max sweeps {r['newton_C'].max()}, "
                   f"max collision pieces {r['collision_substeps'].max()}")
         ratio = "" if C == 0 or base_rate is None else f" ({rate / base_rate:.3f} x collisionless)"
-        print(f"  wall {r['wall_s']:.1f} s (with compilation {total:.1f} s), "
-              f"{rate:.3e} particle pushes per second{ratio}")
+        print(f"  steps {r['wall_s']:.1f} s wall, {r['cpu_s']:.1f} s processor; compilation "
+              f"{r['compile_s']:.1f} s; {rate:.3e} particle pushes per second{ratio}; "
+              f"load average {os.getloadavg()[0]:.2f}")
+        if C > 0:
+            coll_rate = rate
+    if coll_rate is not None:
+        print(f"N = 1e5 to t = 30 with collisions (300 steps of 0.1), extrapolated from the "
+              f"collisional push rate: {1e5 * 300 / coll_rate:.0f} s")
     print(f"whole process {time.perf_counter() - T_START:.1f} s")
 
 
