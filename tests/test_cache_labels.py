@@ -97,8 +97,10 @@ def test_layout_key_keeps_structure_and_drops_names():
 _TOY = """
 import sys
 from metriplectic import _cache
-if sys.argv[1] == "unguarded":
+if sys.argv[1] in ("unguarded", "first-call"):
     _cache._jax_cache_hits = lambda: 0  # the guard removed: store whatever compile() returns
+if sys.argv[1] == "unguarded":  # and the first-call check of a loaded program removed too
+    _cache._checked_on_first_call = lambda program, *rest: program
 _cache.use_jax_cache()
 import jax
 jax.config.update("jax_enable_x64", True)
@@ -140,9 +142,11 @@ def test_an_executable_from_jax_cache_is_not_stored(tmp_path):
     expected = repr(float(np.cumsum(np.concatenate(
         [np.sin(np.arange(5.0)), np.pad(np.linspace(0.0, 1.0, 7), 2)]) * 2 + 1)[-1]))
     assert _toy_runs(tmp_path, "guarded") == [expected] * 3
-    # negative control: without the guard the third run loads a program stored without code
+    # negative control: without the guards the third run loads a program stored without code
     unguarded = _toy_runs(tmp_path, "unguarded")
     assert unguarded[:2] == [expected] * 2 and unguarded[2] != expected
+    # the first-call check alone also recovers from such a stored program: it is rebuilt
+    assert _toy_runs(tmp_path, "first-call") == [expected] * 3
 
 
 def test_chart_words_are_labels_its_margin_is_not():
