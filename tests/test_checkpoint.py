@@ -186,3 +186,36 @@ def test_landau_cli_resume_and_refusals(tmp_path, capsys, monkeypatch):
         assert code == 2
         err = capsys.readouterr().err
         assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+# ---------------------------------------------------------------- metriplectic vlasov
+def test_vlasov_cli_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "v.nc"
+    argv = ["vlasov", "landau-damping", "--particles", "1024", "--cells", "16", "--alpha", "0.1",
+            "--t-end", "1.6", "--out", str(out)]  # the carry (x, v, E) is the same with collisions
+    with monkeypatch.context() as mp_:
+        _interrupt_after_checkpoints(mp_, 3)  # 16 steps in segments of 1: killed at step 3
+        with pytest.raises(_Killed):
+            main(argv)
+    with xr.open_dataset(out, engine="h5netcdf") as ds:
+        assert int(ds.attrs["complete"]) == 0 and ds.sizes["step"] == 3
+    assert main([*argv, "--resume"]) == 0
+    fresh = tmp_path / "fresh.nc"
+    assert main([*argv[:-1], str(fresh)]) == 0
+    capsys.readouterr()
+    with xr.open_dataset(out, engine="h5netcdf") as a, xr.open_dataset(fresh,
+                                                                       engine="h5netcdf") as b:
+        assert int(a.attrs["complete"]) == 1 and a.sizes["t"] == 17
+        for name in ("energy", "entropy", "momentum", "mode1_abs", "state_v", "state_x"):
+            np.testing.assert_array_equal(a[name].values, b[name].values)  # bit for bit
+        np.testing.assert_array_equal(a.attrs["fit_gamma"], b.attrs["fit_gamma"])  # NaN: no fit
+    for bad, needle in (([*argv[:-2], "--resume"], "--resume: needs --out"),
+                        ([*argv[:-2], "--out", ""], "--out"),
+                        ([*argv[:-3], "1.2", "--out", str(out), "--resume"], "differs in: steps")):
+        try:
+            code = main(bad)
+        except SystemExit as exc:
+            code = exc.code
+        assert code == 2
+        err = capsys.readouterr().err
+        assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

@@ -6,7 +6,14 @@ import argparse
 import sys
 from typing import Any
 
-from ._common import UsageError, emit_json, finite_float, positive_float, positive_int
+from ._common import (
+    UsageError,
+    check_out_file,
+    emit_json,
+    finite_float,
+    positive_float,
+    positive_int,
+)
 
 
 def add_parser(sub: Any) -> None:
@@ -36,7 +43,10 @@ def add_parser(sub: Any) -> None:
                    help="discrete-gradient collision steps per time step, halved further "
                    "automatically when needed (default 1)")
     p.add_argument("--json", action="store_true", help="print the series and the fit as JSON")
-    p.add_argument("--out", metavar="F.nc", help="write the diagnostics as NetCDF")
+    p.add_argument("--out", metavar="F.nc", help="write the diagnostics as NetCDF "
+                   "(checkpointed as the run goes: particles and series so far)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the incomplete --out F.nc of the same command")
     p.add_argument("--plot", metavar="DIR", help="write field energy, errors and entropy plots")
     p.set_defaults(func=run)
 
@@ -58,8 +68,9 @@ def _validate(args: argparse.Namespace) -> None:
     if args.t_end < args.dt:
         raise UsageError(f"--t-end: expected at least one step (>= --dt {args.dt}), "
                          f"got {args.t_end}")
-    if args.out and not str(args.out).endswith(".nc"):
-        raise UsageError(f"--out: expected a .nc file name, got {args.out!r}")
+    if args.resume and not args.out:
+        raise UsageError("--resume: needs --out F.nc (the checkpoint to continue)")
+    check_out_file(args.out)  # empty, not .nc or unwritable: refused before the run
 
 
 def run(args: argparse.Namespace) -> int:
@@ -69,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
     rep = landau_report(k=args.k, alpha=args.alpha, particles=args.particles, cells=args.cells,
                         collisions=args.collisions, kernel=args.kernel, dt=args.dt,
                         t_end=args.t_end, h=args.mesh_h,
-                        substeps=args.collision_substeps)
+                        substeps=args.collision_substeps, checkpoint=args.out,
+                        resume=args.resume)
     if args.out:
         write_netcdf(rep, args.out)
     if args.plot:

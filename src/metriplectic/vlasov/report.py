@@ -17,11 +17,13 @@ __all__ = ["landau_report", "write_netcdf", "write_plots"]
 
 def landau_report(k: float = 0.5, alpha: float = 0.01, particles: int = 20000, cells: int = 32,
                   collisions: float = 0.0, kernel: str = "maxwell", dt: float = 0.1,
-                  t_end: float = 30.0, h: float = 0.6, substeps: int = 1) -> dict[str, Any]:
-    """Run :func:`~.simulation.landau_damping` and collect series, fit, references, errors."""
+                  t_end: float = 30.0, h: float = 0.6, substeps: int = 1,
+                  checkpoint: Any = None, resume: bool = False) -> dict[str, Any]:
+    """Run :func:`~.simulation.landau_damping` and collect series, fit, references, errors
+    (``checkpoint``, ``resume``: see :func:`~.simulation.run`)."""
     r = landau_damping(k=k, alpha=alpha, particles=particles, cells=cells,
                        collisions=collisions, dt=dt, t_end=t_end, h=h, substeps=substeps,
-                       kernel=kernel)
+                       kernel=kernel, checkpoint=checkpoint, resume=resume)
     fit = fit_damping(r["t"], r["mode1"])
     if collisions > 0 and kernel != "maxwell":
         om = None
@@ -82,7 +84,27 @@ def write_netcdf(rep: dict[str, Any], path: str | Path) -> None:
         if rep["reference"][key] is not None:
             ds.attrs[f"reference_{key}"] = rep["reference"][key]
     ds.attrs["fit_window"] = np.asarray(rep["fit"]["window"])
+    base = _checkpoint_at(path)
+    if base is not None:  # the run's own checkpoint: keep its particles, series and record
+        attrs = {**base.attrs, **ds.attrs}
+        ds = base.merge(ds)
+        ds.attrs = attrs
     atomic_write_with(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+
+
+def _checkpoint_at(path: str | Path) -> Any:
+    """The complete checkpoint a checkpointed run left at ``path`` (loaded), or None."""
+    import xarray as xr
+
+    if not Path(path).exists():
+        return None
+    try:
+        with xr.open_dataset(path, engine="h5netcdf") as old:
+            if "run_json" in old.attrs and int(old.attrs.get("complete", 0)) == 1:
+                return old.load()
+    except (OSError, ValueError):
+        pass
+    return None
 
 
 def write_plots(rep: dict[str, Any], directory: str | Path) -> list[Path]:

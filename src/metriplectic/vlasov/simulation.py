@@ -11,6 +11,7 @@ self-force from the particle forces, see :mod:`.pic`).
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Any
 
 import jax
@@ -26,7 +27,8 @@ __all__ = ["run", "landau_damping", "relaxation", "structure_diagnostics"]
 
 def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, steps: int,
         h: float = 0.6, substeps: int = 1, field: bool = True, maxit: int = 60,
-        kernel: str = "maxwell", cap: int | None = None) -> dict[str, Any]:
+        kernel: str = "maxwell", cap: int | None = None, checkpoint: Any = None,
+        resume: bool = False, segment: int | None = None) -> dict[str, Any]:
     """Integrate ``steps`` steps from the particles ``x (N,)``, ``v (N, 2)``, ``w (N,)``.
 
     ``field=False`` drops the Hamiltonian sub-step (positions frozen): the homogeneous
@@ -35,6 +37,14 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
     solve does not reach round-off (its contraction degrades as ``dt C |v_i - v_j|^2 / h^2``
     grows); ``h`` is the velocity-mesh spacing of the regularised entropy.
     Returns NumPy time series at ``t = 0, dt, ..., steps dt``.
+
+    The steps run as segments of ``segment`` steps (default: all at once; with a
+    ``checkpoint``, the largest divisor of ``steps`` not above ``steps / 16``), one compiled
+    program for all. With ``checkpoint`` (a ``.nc`` path) the particles and the series so far
+    are written atomically, marked incomplete, about every sixteenth of the run
+    (:func:`metriplectic.checkpoint.write_partial`); ``resume=True`` continues such a file of
+    the same run from the particles it holds. A segment depends only on the particles at its
+    start, so the result is the same bit for bit however the run is segmented or interrupted.
     """
     if dt <= 0 or not np.isfinite(dt):
         raise ValueError(f"dt: expected a positive step, got {dt}")
@@ -95,17 +105,40 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
                    occupancy=occ)
         return (x, v, E), out
 
+    if segment is None:
+        segment = steps if checkpoint is None else _divisor_at_most(steps, -(-steps // 16))
+    if segment < 1 or steps % segment:
+        raise ValueError(f"segment: expected a divisor of steps = {steps}; got {segment}")
+    record = {"command": "vlasov", "length": float(length), "cells": int(cells), "C": C,
+              "dt": float(dt), "steps": int(steps), "h": float(h), "substeps": int(substeps),
+              "field": bool(field), "maxit": int(maxit), "kernel": kernel,
+              "cap": None if cap is None else int(cap), "segment": int(segment),
+              "particles_sha256": _digest(x, v, w)}
+    n_seg = steps // segment
+    every = max(1, -(-steps // 16) // segment)  # segments between two checkpoints
+    parts: list[dict[str, np.ndarray]] = []
+    carry = (x, v, E0)
+    done, wall, cpu = 0, 0.0, 0.0
+    if resume and checkpoint is not None and Path(checkpoint).exists():
+        carry, parts, done, wall, cpu = _read_checkpoint(checkpoint, record)
+
     t0 = time.perf_counter()
     # w is an argument, not a closure constant: XLA would otherwise constant-fold the deposits
     run_jit = jax.jit(lambda c, w: jax.lax.scan(lambda cc, _: step(cc, w), c, None,
-                                                   length=steps))
-    compiled = run_jit.lower((x, v, E0), w).compile()
-    t1, c1 = time.perf_counter(), time.process_time()
-    (xf, vf, Ef), series = compiled((x, v, E0), w)
-    jax.block_until_ready(vf)
-    wall = time.perf_counter() - t1
-    cpu = time.process_time() - c1
-    compile_s = t1 - t0
+                                                   length=segment))
+    compiled = run_jit.lower(carry, w).compile() if done < n_seg else None
+    compile_s = time.perf_counter() - t0
+    for k in range(done, n_seg):
+        t1, c1 = time.perf_counter(), time.process_time()
+        carry, series = compiled(carry, w)
+        jax.block_until_ready(carry)
+        wall += time.perf_counter() - t1
+        cpu += time.process_time() - c1
+        parts.append({key: np.asarray(val) for key, val in series.items()})
+        if checkpoint is not None and ((k + 1) % every == 0 or k + 1 == n_seg):
+            _write_checkpoint(checkpoint, record, carry, parts, k + 1 == n_seg, wall, cpu)
+    xf, vf, Ef = carry
+    series = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
     first = {k: np.asarray(val)[None] for k, val in diag(x, v, E0, w).items()}
     out = {k: np.concatenate([first[k], np.asarray(series[k])]) for k in first}
     for k in ("collision_entropy_change", "newton_H", "residual_H", "newton_C", "residual_C",
@@ -130,17 +163,76 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
     return out
 
 
+def _divisor_at_most(n: int, limit: int) -> int:
+    return max(d for d in range(1, max(1, min(n, limit)) + 1) if n % d == 0)
+
+
+def _digest(x: Any, v: Any, w: Any) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    for a in (x, v, w):
+        h.update(np.ascontiguousarray(np.asarray(a), dtype=np.float64).tobytes())
+    return h.hexdigest()[:32]
+
+
+def _write_checkpoint(path: Any, record: dict, carry: tuple, parts: list[dict], complete: bool,
+                      wall: float, cpu: float) -> None:
+    """The particles (the carry of the step) and every series so far, as one NetCDF file."""
+    import xarray as xr
+
+    from ..checkpoint import write_partial
+
+    x, v, E = (np.asarray(a) for a in carry)
+    data = {"state_x": (("particle",), x), "state_v": (("particle", "velocity"), v),
+            "state_E": (("edge",), E)}
+    for key in parts[0]:
+        val = np.concatenate([p[key] for p in parts])
+        dims = ("step",) + tuple(f"{key}_{i}" for i in range(val.ndim - 1))
+        if np.iscomplexobj(val):
+            data[f"series_{key}__re"], data[f"series_{key}__im"] = (dims, val.real), (dims,
+                                                                                      val.imag)
+        else:
+            data[f"series_{key}"] = (dims, val)
+    ds = xr.Dataset(data, attrs={"wall_s": wall, "cpu_s": cpu})
+    write_partial(path, ds, record, complete)
+
+
+def _read_checkpoint(path: Any, record: dict) -> tuple:
+    from ..checkpoint import read_partial
+
+    ds, _ = read_partial(path, record)
+    carry = tuple(jnp.asarray(ds[f"state_{k}"].values) for k in ("x", "v", "E"))
+    series: dict[str, np.ndarray] = {}
+    for name in ds.data_vars:
+        if not name.startswith("series_"):
+            continue
+        key = name[len("series_"):]
+        if key.endswith("__im"):
+            continue
+        if key.endswith("__re"):
+            key = key[:-4]
+            series[key] = ds[name].values + 1j * ds[f"series_{key}__im"].values
+        else:
+            series[key] = ds[name].values
+    done = ds.sizes.get("step", 0) // record["segment"]
+    return (carry, [series] if series else [], done, float(ds.attrs.get("wall_s", 0.0)),
+            float(ds.attrs.get("cpu_s", 0.0)))
+
+
 def landau_damping(k: float = 0.5, alpha: float = 0.01, particles: int = 20000, cells: int = 32,
                    collisions: float = 0.0, dt: float = 0.1, t_end: float = 30.0,
-                   h: float = 0.6, substeps: int = 1, kernel: str = "maxwell"
-                   ) -> dict[str, Any]:
-    """Linear Landau damping from the quiet start of :math:`(1 + \\alpha\\cos kx) M(v)`."""
+                   h: float = 0.6, substeps: int = 1, kernel: str = "maxwell",
+                   checkpoint: Any = None, resume: bool = False) -> dict[str, Any]:
+    """Linear Landau damping from the quiet start of :math:`(1 + \\alpha\\cos kx) M(v)`
+    (``checkpoint``, ``resume``: see :func:`run`)."""
     if t_end <= 0 or not np.isfinite(t_end):
         raise ValueError(f"t-end: expected a positive time, got {t_end}")
     x, v, w = load_landau(particles, k, alpha)
     steps = max(1, int(round(t_end / dt)))
     return run(x, v, w, length=2 * np.pi / k, cells=cells, collisions=collisions, dt=dt,
-               steps=steps, h=h, substeps=substeps, kernel=kernel)
+               steps=steps, h=h, substeps=substeps, kernel=kernel, checkpoint=checkpoint,
+               resume=resume)
 
 
 def relaxation(particles: int = 4000, cells: int = 4, collisions: float = 0.1,
