@@ -124,7 +124,9 @@ def lie_poisson(structure_constants: Any, sign: float = -1.0) -> Tensor:
     c = np.asarray(structure_constants, dtype=np.float64)
     if c.ndim != 3 or not (c.shape[0] == c.shape[1] == c.shape[2]):
         raise ValueError(f"structure_constants: expected shape (n, n, n); got {c.shape}")
-    if not np.allclose(c, -np.transpose(c, (1, 0, 2)), atol=1e-14 * max(1.0, np.abs(c).max())):
+    # rtol=0: np.allclose's default rtol=1e-5 would accept an antisymmetry error of 1e-5
+    if not np.allclose(c, -np.transpose(c, (1, 0, 2)), rtol=0.0,
+                       atol=1e-14 * max(1.0, np.abs(c).max())):
         raise ValueError("structure_constants: must be antisymmetric in the first two indices")
     if sign not in (-1.0, 1.0, -1, 1):
         raise ValueError(f"sign: expected +1 or -1; got {sign!r}")
