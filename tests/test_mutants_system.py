@@ -229,3 +229,20 @@ def test_states_are_checked_and_flattened_for_every_layout(rng):
     np.testing.assert_array_equal(out["q"], z["p"])
     np.testing.assert_array_equal(out["p"], -z["q"])
     np.testing.assert_array_equal(d.vector_field(flat), d.vector_field(z))
+
+
+def test_repr_names_the_system_its_zeta_and_parameters():
+    text = repr(_oscillator(zeta=2.5))
+    assert text.startswith("MetriplecticSystem(name='oscillator', state=")
+    assert text.endswith("zeta=2.5, params={'gamma': 0.7})")
+
+
+def test_a_constant_observable_has_vanishing_brackets(rng):
+    # an integer-valued constant is still an observable: its gradient, and so every bracket
+    # with it, is zero (it is a Casimir and is null for the metric)
+    s = _oscillator(matrix_free=True)
+    z = rng.normal(size=3)
+    for bracket in (s.poisson_bracket, s.metric_bracket, s.metriplectic_bracket):
+        assert float(bracket(z, lambda z, p: 1, _H)) == 0.0
+        assert float(bracket(z, _S, lambda z, p: 2)) == 0.0
+    assert float(s.time_derivative(z, lambda z, p: 3)) == 0.0
