@@ -246,3 +246,14 @@ def test_a_constant_observable_has_vanishing_brackets(rng):
         assert float(bracket(z, lambda z, p: 1, _H)) == 0.0
         assert float(bracket(z, _S, lambda z, p: 2)) == 0.0
     assert float(s.time_derivative(z, lambda z, p: 3)) == 0.0
+
+
+def test_integer_tensors_and_observables_are_taken_in_float64():
+    s = m.MetriplecticSystem(J=lambda z, p: np.array([[0, 1], [-1, 0]]),
+                             G=lambda z, p: np.zeros((2, 2), dtype=int),
+                             H=lambda z, p: z @ z, S=lambda z, p: 0.0 * z[0], names=("q", "p"))
+    z = np.array([0.5, 2.0])
+    for T in (s.J(z), s.G(z)):
+        assert T.dtype == jnp.float64
+    np.testing.assert_array_equal(s.J(z), [[0.0, 1.0], [-1.0, 0.0]])
+    np.testing.assert_array_equal(s.vector_field(z), [4.0, -1.0])  # J grad H, grad H = 2 z
