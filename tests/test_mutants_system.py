@@ -257,3 +257,18 @@ def test_integer_tensors_and_observables_are_taken_in_float64():
         assert T.dtype == jnp.float64
     np.testing.assert_array_equal(s.J(z), [[0.0, 1.0], [-1.0, 0.0]])
     np.testing.assert_array_equal(s.vector_field(z), [4.0, -1.0])  # J grad H, grad H = 2 z
+
+
+def test_a_single_particle_state_is_not_taken_for_a_batch(rng):
+    # shape (1, 3): one particle in three dimensions; its last axis has the length of the flat
+    # state, so only the full shape tells a structured state from a batch of flat ones
+    def Hv(v, p):
+        return 0.5 * jnp.sum(v**2)
+
+    s = m.MetriplecticSystem(J=None, G=m.metric_from_energy(Hv, 1.0), H=Hv,
+                             S=lambda v, p: -jnp.sum(v**4), shape=(1, 3))
+    v = rng.normal(size=(1, 3))
+    assert s.check_state(v).shape == (3,)
+    assert s.check_state(np.stack([v] * 4)).shape == (4, 3)
+    assert s.check_state(v[0]).shape == (3,)
+    assert s.H(v).shape == () and s.vector_field(v).shape == (3,)
