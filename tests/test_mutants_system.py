@@ -272,3 +272,23 @@ def test_a_single_particle_state_is_not_taken_for_a_batch(rng):
     assert s.check_state(np.stack([v] * 4)).shape == (4, 3)
     assert s.check_state(v[0]).shape == (3,)
     assert s.H(v).shape == () and s.vector_field(v).shape == (3,)
+
+
+def test_state_errors_name_the_argument_for_every_layout():
+    def Hv(v, p):
+        return 0.5 * jnp.sum(v**2)
+
+    shaped = m.MetriplecticSystem(J=None, G=None, H=Hv, S=Hv, shape=(3, 2))
+    with pytest.raises(ValueError, match=r"^z0: "):
+        shaped.check_state(np.ones((2, 2)), "z0")
+    fields = m.MetriplecticSystem(J=None, G=None, H=lambda z, p: 0.0, S=lambda z, p: 0.0,
+                                  fields={"a": (2,), "b": (1,)})
+    with pytest.raises(ValueError, match=r"^z0\['a'\]: "):
+        fields.check_state({"a": ["x", "y"], "b": [1.0]}, "z0")
+    # up to 12 values the message lists them, beyond it counts the non-finite ones
+    s = _oscillator()
+    with pytest.raises(ValueError, match=r"got \[\[nan, 1.0, 1.0\], .*\]$"):
+        s.check_state(np.r_[np.nan, np.ones(11)].reshape(4, 3))
+    many = m.MetriplecticSystem(J=None, G=None, H=Hv, S=Hv, names=tuple("abcdefghijklm"))
+    with pytest.raises(ValueError, match=r"every component must be finite; got 1 values$"):
+        many.check_state(np.r_[np.nan, np.ones(12)])
