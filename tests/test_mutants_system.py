@@ -292,3 +292,17 @@ def test_state_errors_name_the_argument_for_every_layout():
     many = m.MetriplecticSystem(J=None, G=None, H=Hv, S=Hv, names=tuple("abcdefghijklm"))
     with pytest.raises(ValueError, match=r"every component must be finite; got 1 values$"):
         many.check_state(np.r_[np.nan, np.ones(12)])
+
+
+def test_an_integer_constant_entropy_is_a_purely_hamiltonian_system(rng):
+    # S = 0 written as the integer 0: grad S = 0, the motion is J grad H and S(z) is float64
+    s = m.MetriplecticSystem(J=m.canonical_poisson(1), G=_G_dense_2, H=lambda z, p: z @ z,
+                             S=lambda z, p: 0, names=("q", "p"))
+    z = rng.normal(size=2)
+    assert s.S(z).dtype == jnp.float64 and float(s.S(z)) == 0.0
+    np.testing.assert_array_equal(s.grad_S(z), np.zeros(2))
+    np.testing.assert_allclose(s.vector_field(z), [2 * z[1], -2 * z[0]], rtol=4 * EPS)
+
+
+def _G_dense_2(z, p):
+    return jnp.eye(2)
