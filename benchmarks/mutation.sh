@@ -4,6 +4,7 @@
 #   benchmarks/mutation.sh                 # every module, in the order below
 #   benchmarks/mutation.sh system brackets # only these
 #   benchmarks/mutation.sh --tally         # only print the table of what has been run so far
+#   benchmarks/mutation.sh --check NAME tests/test_x.py   # one mutant against the current tests
 #
 # Not part of CI or of the test suite: it runs the selected test files once per mutant and takes
 # hours for the whole list on two cores. Configuration (files to mutate, test files, forkserver
@@ -45,15 +46,29 @@ for mod in sys.argv[1:]:
                 counts[status.get(code, "suspicious")] += 1
     rows.append((mod, counts))
 print(f"{'module':32s} {'killed':>7s} {'total':>6s} {'score':>6s} {'survived':>8s} "
-      f"{'timeout':>7s} {'no tests':>8s} {'not run':>7s}")
+      f"{'timeout':>7s} {'no tests':>8s} {'suspicious':>10s} {'not run':>7s}")
 for mod, c in rows:
     total = sum(c.values())
     ran = total - c["not run"]
     score = f"{100 * c['killed'] / ran:.1f}%" if ran else "-"
     print(f"{mod:32s} {c['killed']:7d} {total:6d} {score:>6s} {c['survived']:8d} "
-          f"{c['timeout']:7d} {c['no tests']:8d} {c['not run']:7d}")
+          f"{c['timeout']:7d} {c['no tests']:8d} {c['suspicious']:10d} {c['not run']:7d}")
 PYEOF
 }
+
+if [[ "${1:-}" == "--check" ]]; then
+    # benchmarks/mutation.sh --check MUTANT_NAME tests/test_x.py ...: run the current test files
+    # against one mutant of the mutants/ tree (after tests were added, without a new mutmut run)
+    name=$2
+    shift 2
+    if MUTANT_UNDER_TEST="$name" PYTHONPATH="$PWD/mutants/src" nice -n 15 "$PY" -m pytest -x -q \
+        -p no:cacheprovider "$@" > /dev/null 2>&1; then
+        echo "survived $name"
+    else
+        echo "killed   $name"
+    fi
+    exit 0
+fi
 
 if [[ "${1:-}" == "--tally" ]]; then
     shift

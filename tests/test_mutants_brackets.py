@@ -205,3 +205,19 @@ def test_operator_type_and_its_conversions():
     with pytest.raises(TypeError, match=r"G: expected a function \(z, params\) -> \(n, n\), a "
                                         r"metriplectic.Operator or None; got 3.0"):
         as_operator(3.0, "G")
+
+
+def test_operator_messages_and_repr_are_complete():
+    free = m.Operator(lambda z, v, p: v, name="Jfree")
+    with pytest.raises(ValueError, match=r"^Jfree: this operator is matrix-free \(no dense form was "
+                                         r"given\); use its products, or give Operator\(mv, "
+                                         r"dense=\.\.\.\) for a small system$"):
+        free(np.zeros(2), {})
+    dense = m.Operator.from_matrix(lambda z, p: jnp.eye(2), name="G")
+    both = m.Operator(lambda z, v, p: v, lambda z, p: jnp.eye(2), name="both")
+    assert repr(free) == "Operator('Jfree', mv)"
+    assert repr(dense) == "Operator('G', dense)"
+    assert repr(both) == "Operator('both', mv+dense)"
+    with pytest.raises(ValueError, match=r"^Operator: give mv\(z, v, params\), dense\(z, params\), "
+                                         r"or both$"):
+        m.Operator()
