@@ -155,7 +155,7 @@ def test_direct_sum_is_block_diagonal_for_runs_and_mixed_blocks(rng):
     assert not Df.has_dense and Df.matrix_free
     np.testing.assert_allclose(Df.mv(z[:4], v[:4], {}), np.r_[3 * v[:2], v[3], -v[2]], atol=0)
     assert m.direct_sum([(const, 2)]).has_dense
-    for bad, msg in (([], "blocks: expected at least one"),
+    for bad, msg in (([], r"^blocks: expected at least one \(tensor, size\) pair$"),
                      ([(rot, 0)], "blocks: each entry must be"),
                      ([(rot, 1.5)], "blocks: each entry must be"),
                      ([(rot, 3), (np.eye(2), 2)], "blocks: each entry must be")):
@@ -209,9 +209,9 @@ def test_operator_type_and_its_conversions():
 
 def test_operator_messages_and_repr_are_complete():
     free = m.Operator(lambda z, v, p: v, name="Jfree")
-    with pytest.raises(ValueError, match=r"^Jfree: this operator is matrix-free \(no dense form was "
-                                         r"given\); use its products, or give Operator\(mv, "
-                                         r"dense=\.\.\.\) for a small system$"):
+    with pytest.raises(ValueError, match=r"^Jfree: this operator is matrix-free \(no dense form "
+                                         r"was given\); use its products, or give "
+                                         r"Operator\(mv, dense=\.\.\.\) for a small system$"):
         free(np.zeros(2), {})
     dense = m.Operator.from_matrix(lambda z, p: jnp.eye(2), name="G")
     both = m.Operator(lambda z, v, p: v, lambda z, p: jnp.eye(2), name="both")
@@ -221,3 +221,22 @@ def test_operator_messages_and_repr_are_complete():
     with pytest.raises(ValueError, match=r"^Operator: give mv\(z, v, params\), dense\(z, params\), "
                                          r"or both$"):
         m.Operator()
+
+
+def test_constant_tensor_and_parameter_dependent_blocks(rng):
+    C = m.constant_tensor([[0, 2], [-2, 0]])
+    assert C.name == "constant"
+    z, v = rng.normal(size=2), rng.normal(size=2)
+    assert C(z, {}).dtype == jnp.float64
+    np.testing.assert_array_equal(C(z, {}), [[0.0, 2.0], [-2.0, 0.0]])
+    np.testing.assert_array_equal(C.mv(z, v, {}), [2 * v[1], -2 * v[0]])
+    for bad in (np.zeros((2, 3)), np.zeros(3), np.zeros((2, 2, 2))):
+        with pytest.raises(ValueError, match=r"^matrix: expected a square 2-D array; got shape "):
+            m.constant_tensor(bad)
+    # a dense-only block whose matrix depends on the parameters: the direct sum's product
+    # passes them on (J = w [[0, 1], [-1, 0]] on each of two oscillators)
+    blk = lambda z, p: p["w"] * jnp.array([[0.0, 1.0], [-1.0, 0.0]])  # noqa: E731
+    D = m.direct_sum([(blk, 2), (blk, 2)])
+    z4, v4 = rng.normal(size=4), rng.normal(size=4)
+    np.testing.assert_allclose(D.mv(z4, v4, {"w": 3.0}),
+                               3.0 * np.array([v4[1], -v4[0], v4[3], -v4[2]]), rtol=1e-15)
