@@ -91,3 +91,15 @@ def _release_compiled_programs():
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture
+def program_cache(tmp_path, monkeypatch):
+    """An empty compiled-program cache directory (its ``programs`` folder is returned) and an
+    empty in-memory table of programs: a test of the cache as a new process would see it."""
+    from metriplectic import _cache
+
+    monkeypatch.setenv(_cache.ENV_DIR, str(tmp_path / "c"))
+    monkeypatch.delenv(_cache.ENV_DISABLE, raising=False)
+    monkeypatch.setattr(_cache, "_memory", {})
+    return tmp_path / "c" / "programs"

@@ -13,12 +13,9 @@ from metriplectic.zoo.rigid_body import free_top_solution, rigid_body
 
 
 @pytest.fixture
-def cache(tmp_path, monkeypatch):
-    """An empty cache directory and an empty in-memory table of programs."""
-    monkeypatch.setenv(_cache.ENV_DIR, str(tmp_path / "c"))
-    monkeypatch.delenv(_cache.ENV_DISABLE, raising=False)
-    monkeypatch.setattr(_cache, "_memory", {})
-    return tmp_path / "c" / "programs"
+def cache(program_cache):
+    """An empty cache directory and an empty in-memory table of programs (conftest)."""
+    return program_cache
 
 
 def _toy(counter):

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import jax.monitoring
 import numpy as np
-import pytest
 
 import metriplectic as mp
 from metriplectic import _cache
@@ -31,14 +30,6 @@ def _on_compile(event: str, duration: float, **kwargs: object) -> None:
 jax.monitoring.register_event_duration_secs_listener(_on_compile)
 
 
-@pytest.fixture
-def cache(tmp_path, monkeypatch):
-    monkeypatch.setenv(_cache.ENV_DIR, str(tmp_path / "c"))
-    monkeypatch.delenv(_cache.ENV_DISABLE, raising=False)
-    monkeypatch.setattr(_cache, "_memory", {})
-    return tmp_path / "c" / "programs"
-
-
 def _relabelled(system, **labels):
     kw = dict(names=system.names, name=system.name, description=system.description) | labels
     return mp.MetriplecticSystem(J=system.poisson_fn, G=system.metric_fn, H=system.energy_fn,
@@ -55,27 +46,27 @@ def _compiles(fn):
 L0 = np.array([0.1, 1.0, 0.1])
 
 
-def test_systems_differing_only_in_labels_share_one_program(cache):
+def test_systems_differing_only_in_labels_share_one_program(program_cache):
     a = rigid_body((10.0, 5.0, 1.0), 0.1)
     first, n_first = _compiles(lambda: mp.integrate(a, L0, 2.0, n_save=4))
     assert n_first >= 2  # the initial check and the solve (the counter works)
     b = _relabelled(a, names=("La", "Lb", "Lc"), name="spinning top", description="relabelled")
     second, n_second = _compiles(lambda: mp.integrate(b, L0, 2.0, n_save=4))
     assert n_second == 0
-    assert len(list(cache.iterdir())) == 2  # nothing new stored either
+    assert len(list(program_cache.iterdir())) == 2  # nothing new stored either
     np.testing.assert_array_equal(second.z, first.z)
     # the labels of the result are the caller's, not those of the system that compiled
     assert second.names == ("La", "Lb", "Lc") and second.system == "spinning top"
     assert _cache.identity(a) == _cache.identity(b)
 
 
-def test_a_change_of_the_computation_compiles_anew(cache):
+def test_a_change_of_the_computation_compiles_anew(program_cache):
     """Negative controls: other functions or another state size are other programs."""
     a = rigid_body((10.0, 5.0, 1.0), 0.1)
     mp.integrate(a, L0, 2.0, n_save=4)
     other_casimir = rigid_body((10.0, 5.0, 1.0), 0.1, casimir=lambda x: x, k=0.1)
     _, n = _compiles(lambda: mp.integrate(other_casimir, L0, 2.0, n_save=4))
-    assert n >= 1 and len(list(cache.iterdir())) > 2
+    assert n >= 1 and len(list(program_cache.iterdir())) > 2
     assert _cache.identity(other_casimir) != _cache.identity(a)
 
 

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["CheckpointError", "integrate_checkpointed", "read_checkpoint", "read_partial",
-           "write_partial"]
+           "state_digest", "write_partial"]
 
 #: Saved intervals per segment when not given: a checkpoint about every 1/16 of the run.
 _SEGMENTS = 16
@@ -43,8 +43,13 @@ class CheckpointError(ValueError):
     """A checkpoint that cannot be resumed (written by another run, or unreadable)."""
 
 
-def _digest(z0: np.ndarray) -> str:
-    return hashlib.sha256(np.ascontiguousarray(z0, dtype=np.float64).tobytes()).hexdigest()[:32]
+def state_digest(*arrays: Any) -> str:
+    """A short SHA-256 of the values of ``arrays`` (as float64): what a checkpoint's record
+    holds of the initial state, so that a file of a run from another start is refused."""
+    h = hashlib.sha256()
+    for a in arrays:
+        h.update(np.ascontiguousarray(np.asarray(a), dtype=np.float64).tobytes())
+    return h.hexdigest()[:32]
 
 
 def _run_record(system: Any, z0: np.ndarray, t0: float, t_end: float, method: str,
@@ -54,7 +59,7 @@ def _run_record(system: Any, z0: np.ndarray, t0: float, t_end: float, method: st
         "system": system.name,
         "params": params,
         "zeta": float(system.zeta),
-        "z0_sha256": _digest(z0),
+        "z0_sha256": state_digest(z0),
         "z0_shape": list(z0.shape),
         "t0": t0,
         "t_end": t_end,
@@ -176,7 +181,7 @@ def integrate_checkpointed(
     Returns the whole trajectory, as :func:`~metriplectic.integrate` would, with
     ``stats["segments"]`` and, after a resume, ``stats["resumed_from_t"]``.
     """
-    from .integrate import DEFAULT_N_SAVE, integrate
+    from .integrate import DEFAULT_N_SAVE, integrate, largest_divisor
     from .integrators.methods import get_method
     from .io import atomic_path
 
@@ -192,8 +197,7 @@ def integrate_checkpointed(
             raise ValueError("dt: the discrete-gradient scheme uses a fixed step; give dt")
         n_steps = round((t_end - t0) / dt)
         if n_save is None:
-            n_save = max(d for d in range(1, min(n_steps, DEFAULT_N_SAVE) + 1)
-                         if n_steps % d == 0)
+            n_save = largest_divisor(n_steps, DEFAULT_N_SAVE)
     n_save = DEFAULT_N_SAVE if n_save is None else int(n_save)
     if segment_saves is None:
         segment_saves = max(1, math.ceil(n_save / _SEGMENTS))

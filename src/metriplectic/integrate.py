@@ -335,6 +335,12 @@ def _cut_rows(solved: _Solved, ts: np.ndarray, event: bool, t_end: float, batche
     return ts, out, z_end
 
 
+def largest_divisor(n: int, limit: int) -> int:
+    """The largest divisor of ``n`` not above ``limit`` (at least 1): the default number of
+    saved intervals (or of segments) of a run of ``n`` fixed steps."""
+    return max(d for d in range(1, max(1, min(n, limit)) + 1) if n % d == 0)
+
+
 def _positive_finite(name: str, value: Any) -> float:
     try:
         v = float(value)
@@ -701,7 +707,7 @@ def _integrate_dg(
             f"for t_end - t0 = {t_end - t0:g}, dt = {dt:g}"
         )
     if n_save is None:
-        n_save = max(d for d in range(1, min(n_steps, DEFAULT_N_SAVE) + 1) if n_steps % d == 0)
+        n_save = largest_divisor(n_steps, DEFAULT_N_SAVE)
     if n_steps % n_save:
         divisors = [d for d in range(1, min(n_steps, 2000) + 1) if n_steps % d == 0]
         near = min(divisors, key=lambda d: abs(d - n_save))

@@ -222,14 +222,12 @@ def _check_run(c: Case, dt: float, t_end: float, n_save: int) -> int:
 def run_record(problem: LandauProblem, method: str, dt: float, t_end: float,
                n_save: int) -> dict[str, Any]:
     """What identifies a run (the checkpoint of another run is never continued)."""
-    import hashlib
+    from ..checkpoint import state_digest
 
     c = problem.case
-    digest = hashlib.sha256(np.ascontiguousarray(problem.v0, dtype=np.float64).tobytes()
-                            + np.ascontiguousarray(problem.w, dtype=np.float64).tobytes())
     return {"command": "landau", "case": c.name, "n": problem.n, "entropy": problem.entropy,
             "moments": bool(problem.moments), "particles": int(problem.w.size),
-            "state_sha256": digest.hexdigest()[:32], "method": method, "dt": float(dt),
+            "state_sha256": state_digest(problem.v0, problem.w), "method": method, "dt": float(dt),
             "t_end": float(t_end), "n_save": int(n_save)}
 
 

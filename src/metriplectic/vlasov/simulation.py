@@ -18,6 +18,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..checkpoint import state_digest
+from ..integrate import largest_divisor
 from . import collisions as col
 from . import pic
 from .loading import load_anisotropic, load_landau
@@ -106,14 +108,14 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
         return (x, v, E), out
 
     if segment is None:
-        segment = steps if checkpoint is None else _divisor_at_most(steps, -(-steps // 16))
+        segment = steps if checkpoint is None else largest_divisor(steps, -(-steps // 16))
     if segment < 1 or steps % segment:
         raise ValueError(f"segment: expected a divisor of steps = {steps}; got {segment}")
     record = {"command": "vlasov", "length": float(length), "cells": int(cells), "C": C,
               "dt": float(dt), "steps": int(steps), "h": float(h), "substeps": int(substeps),
               "field": bool(field), "maxit": int(maxit), "kernel": kernel,
               "cap": None if cap is None else int(cap), "segment": int(segment),
-              "particles_sha256": _digest(x, v, w)}
+              "particles_sha256": state_digest(x, v, w)}
     n_seg = steps // segment
     every = max(1, -(-steps // 16) // segment)  # segments between two checkpoints
     parts: list[dict[str, np.ndarray]] = []
@@ -161,19 +163,6 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
     out["mesh"] = mesh
     out["grid"] = grid
     return out
-
-
-def _divisor_at_most(n: int, limit: int) -> int:
-    return max(d for d in range(1, max(1, min(n, limit)) + 1) if n % d == 0)
-
-
-def _digest(x: Any, v: Any, w: Any) -> str:
-    import hashlib
-
-    h = hashlib.sha256()
-    for a in (x, v, w):
-        h.update(np.ascontiguousarray(np.asarray(a), dtype=np.float64).tobytes())
-    return h.hexdigest()[:32]
 
 
 def _write_checkpoint(path: Any, record: dict, carry: tuple, parts: list[dict], complete: bool,
