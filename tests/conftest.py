@@ -25,6 +25,13 @@ if not os.environ.get("METRIPLECTIC_CACHE_DIR"):
 
 EPS = np.finfo(float).eps
 
+#: At most this many test workers (``-n auto``): each holds its own JAX and compiled programs.
+MAX_WORKERS = 8
+
+
+def pytest_xdist_auto_num_workers(config):
+    return max(1, min(os.cpu_count() or 1, MAX_WORKERS))
+
 
 def servo_field(inertia, gain):
     """The seed paper's MSM equation of motion written out by hand (not through the library)."""

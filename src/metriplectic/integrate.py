@@ -86,7 +86,6 @@ class _Plan(NamedTuple):
     adaptive: bool = True
     dt0: float | None = None
     # the discrete-gradient scheme
-    save_every: int = 1
     linear: Any = None
     enforce: bool = True
 
@@ -103,8 +102,7 @@ class _Plan(NamedTuple):
             key.update(rtol=self.rtol, atol=self.atol, adaptive=self.adaptive, dt0=self.dt0,
                        solver=None if self.solver is None else _cache.identity(self.solver))
         else:
-            key.update(save_every=self.save_every, linear=list(self.linear),
-                       enforce=self.enforce)
+            key.update(linear=list(self.linear), enforce=self.enforce)
         return key
 
 
@@ -176,11 +174,10 @@ def _solve_impl(system: MetriplecticSystem, z0: jax.Array, ts: jax.Array, dyn: t
         return out
 
     dg = plan.kind == "discrete-gradient"
-    if dg:
-        saveat = diffrax.SaveAt(t0=True, steps=plan.save_every, t1=True, fn=save,
-                                solver_state=True)
-    else:
-        saveat = diffrax.SaveAt(ts=ts, t1=True, fn=save)
+    # every method saves on the grid ``ts`` (a run input, so that one program serves every step
+    # size and step count); the discrete-gradient rows are its step-end states bit for bit
+    # (:class:`~metriplectic.integrators.dg_solver.StepEndInterpolation`)
+    saveat = diffrax.SaveAt(ts=ts, t1=True, fn=save, solver_state=dg)
     progress = diffrax.TextProgressMeter() if plan.progress else diffrax.NoProgressMeter()
 
     def one(y0: jax.Array) -> tuple:
@@ -250,12 +247,12 @@ def _solve(system: MetriplecticSystem, z0: np.ndarray, ts: np.ndarray, plan: _Pl
            dyn: tuple = ()) -> _Solved:
     """The one driver: every method is one compiled :func:`diffrax.diffeqsolve` program.
 
-    ``ts``: the save times of a diffrax method, or ``[t0, t_end]`` for the discrete-gradient
-    scheme (which saves every ``plan.save_every``-th step); ``dyn``: the scheme's ``(dt,
-    newton_tol, max_newton)``. The program takes flat arrays (the system's parameters, ``z0``,
-    ``ts``, ``dyn``) and is kept in the compiled-program cache: a repeated call (same system
-    functions, shapes, method and options, in this process or a later one) loads the executable
-    instead of importing diffrax, tracing and compiling; see :mod:`metriplectic._cache`.
+    ``ts``: the save times, from ``t0`` to ``t_end`` (for the discrete-gradient scheme, every
+    ``save_every``-th step end); ``dyn``: the scheme's ``(dt, newton_tol, max_newton)``. The
+    program takes flat arrays (the system's parameters, ``z0``, ``ts``, ``dyn``) and is kept
+    in the compiled-program cache: a repeated call (same system functions, shapes, method and
+    options, in this process or a later one) loads the executable instead of importing diffrax,
+    tracing and compiling; see :mod:`metriplectic._cache`.
     """
     from . import _cache
 
@@ -728,7 +725,7 @@ def _integrate_dg(
     ts[-1] = t_end
     solved = run.solved
     times, series, z_end = _cut_rows(solved, ts, event is not None, t_end, z0.ndim == 2,
-                                     drop_last=False)
+                                     drop_last=True)
     if event is None:
         times = ts
     stats = {k: (np.asarray(v).tolist() if not isinstance(v, (int, float)) else v)

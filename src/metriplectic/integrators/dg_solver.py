@@ -36,10 +36,28 @@ import jax.numpy as jnp
 
 from . import discrete_gradient as dg
 
-__all__ = ["DiscreteGradientSolver"]
+__all__ = ["DiscreteGradientSolver", "StepEndInterpolation"]
 
 #: :math:`t_1 - t_0` within this many ulps of ``|t|`` of the nominal step is the nominal step.
 _STEP_ULPS = 64.0
+
+
+class StepEndInterpolation(diffrax.LocalLinearInterpolation):
+    r"""Linear interpolation over one step that is *exact* at the step's ends.
+
+    The scheme's states are those at the ends of its steps; a save time within
+    :data:`_STEP_ULPS` ulps of an end (the save grid :math:`t_0 + k\,m\,\Delta t` and the step
+    times of :class:`diffrax.ConstantStepSize` differ by rounding only) gets that end's state
+    bit for bit, not :math:`y_0 + 1\cdot(y_1 - y_0)`. Between the ends it is linear.
+    """
+
+    def evaluate(self, t0: Any, t1: Any = None, left: bool = True) -> Any:
+        if t1 is not None:
+            return self.evaluate(t1, left=left) - self.evaluate(t0, left=left)
+        linear = super().evaluate(t0, left=left)
+        scale = _STEP_ULPS * dg._EPS * jnp.maximum(jnp.abs(self.t0), jnp.abs(self.t1))
+        return jnp.where(jnp.abs(t0 - self.t1) <= scale, self.y1,
+                         jnp.where(jnp.abs(t0 - self.t0) <= scale, self.y0, linear))
 
 
 class DiscreteGradientSolver(diffrax.AbstractSolver):
@@ -58,7 +76,7 @@ class DiscreteGradientSolver(diffrax.AbstractSolver):
     enforce: bool = eqx.field(static=True, default=True)
 
     term_structure: ClassVar = diffrax.AbstractTerm
-    interpolation_cls: ClassVar = diffrax.LocalLinearInterpolation
+    interpolation_cls: ClassVar = StepEndInterpolation
 
     def order(self, terms: Any) -> int:
         return 2

@@ -147,6 +147,10 @@ __all__ = [
 ]
 
 _EPS = float(np.finfo(np.float64).eps)
+
+#: The most steps one run makes: the bound of the compiled step loop, the same for every run
+#: (the actual count is ``(t_end - t0)/dt``, an input of the program).
+_MAX_STEPS = 2**30
 _TINY = float(np.finfo(np.float64).tiny)
 #: Vectors (the step, the discrete gradients) whose largest component is at most this are treated
 #: as zero by the corrections: their squares would underflow inside the Newton Jacobian.
@@ -858,11 +862,18 @@ def run_scheme(
     if not config.split:
         _require_casimir(system, z)
     linear = config.linear(system)
-    plan = _Plan(kind="discrete-gradient", method="discrete-gradient", max_steps=n_steps,
-                 save_every=save_every, linear=linear, enforce=config.enforce, event=event,
+    if n_steps > _MAX_STEPS:
+        raise ValueError(f"dt: {n_steps} steps of the fixed-step scheme, more than the "
+                         f"{_MAX_STEPS} one run can make; use a larger dt")
+    plan = _Plan(kind="discrete-gradient", method="discrete-gradient", max_steps=_MAX_STEPS,
+                 linear=linear, enforce=config.enforce, event=event,
                  observables=tuple(observables), save_states=save_states, progress=progress)
     t_end = t0 + dt * n_steps
-    out = _solve(system, z, np.array([t0, t_end]), plan,
+    # the step count and saving stride are run inputs (the grid and dt), not part of the
+    # compiled program: one program serves every dt of a convergence study
+    ts = t0 + dt * save_every * np.arange(n_steps // save_every + 1, dtype=np.float64)
+    ts[-1] = t_end
+    out = _solve(system, z, ts, plan,
                  dyn=(np.float64(dt), np.float64(config.tol), np.int64(config.max_newton)))
     host = {k: np.atleast_1d(v) for k, v in out.dg.items()}
     batch = int(z.shape[0]) if z.ndim == 2 else None
@@ -895,4 +906,6 @@ def run_scheme(
         stats["steps"] = made.tolist() if batch is not None else int(made[0])
         stats["newton_iterations_mean"] = iters / max(int(made.sum()), 1)
         stats["rhs_evaluations"] = iters + 2 * int(made.sum())
-    return SchemeRun(z=out.z, stats=stats, solved=out)
+    # the saved rows on the grid (the solve's extra last row repeats the state at t_end)
+    z_rows = None if out.z is None else out.z[..., :-1, :]
+    return SchemeRun(z=z_rows, stats=stats, solved=out)
