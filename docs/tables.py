@@ -211,6 +211,11 @@ TABLES: dict[str, Callable[[], list[str]]] = {
 }
 
 
+#: Tables compared by the test file that computes the same results for its own assertions (it
+#: reuses them instead of computing them twice); tests/test_docs_tables.py compares the others.
+COMPARED_IN: dict[str, str] = {"checks-probe": "tests/test_probes.py"}
+
+
 # ----------------------------------------------------------------------------- pages
 def marked_tables(text: str) -> list[tuple[str, int, int]]:
     """``(name, first line, end line)`` of every marked table of a page (0-based lines)."""
@@ -228,6 +233,28 @@ def marked_tables(text: str) -> list[tuple[str, int, int]]:
 
 def pages() -> list[Path]:
     return sorted(DOCS.rglob("*.md"))
+
+
+def printed(name: str) -> tuple[Path, list[str]]:
+    """The page that prints table ``name`` and the table's lines there."""
+    for page in pages():
+        text = page.read_text()
+        for found, a, b in marked_tables(text):
+            if found == name:
+                return page, text.splitlines()[a:b]
+    raise KeyError(f"no page marks a table {name!r}")
+
+
+def check(name: str, fresh: list[str] | None = None) -> list[str]:
+    """The differences between the printed table ``name`` and ``fresh`` (default: computed
+    anew by :data:`TABLES`); empty when they agree."""
+    page, lines = printed(name)
+    problems = compare(lines, TABLES[name]() if fresh is None else fresh)
+    if problems:
+        rel = page.relative_to(ROOT)
+        problems.insert(0, f"{rel} table {name!r} is stale; rerun "
+                           f"`python docs/tables.py --write {name}`:")
+    return problems
 
 
 def write(names: list[str] | None = None) -> list[str]:

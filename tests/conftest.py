@@ -33,6 +33,21 @@ def pytest_xdist_auto_num_workers(config):
     return max(1, min(os.cpu_count() or 1, MAX_WORKERS))
 
 
+def docs_tables():
+    """The module docs/tables.py (the generators and the comparison of the docs' tables)."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    if "docs_tables" not in sys.modules:
+        path = Path(__file__).resolve().parents[1] / "docs" / "tables.py"
+        spec = importlib.util.spec_from_file_location("docs_tables", path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules["docs_tables"] = module
+        spec.loader.exec_module(module)
+    return sys.modules["docs_tables"]
+
+
 def servo_field(inertia, gain):
     """The seed paper's MSM equation of motion written out by hand (not through the library)."""
     I = np.asarray(inertia, dtype=float)

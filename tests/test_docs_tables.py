@@ -7,17 +7,13 @@ itself has negative controls: a stale number, a lost bold mark, a flipped sign a
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import pytest
+from conftest import docs_tables
 
 ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("docs_tables", ROOT / "docs" / "tables.py")
-tables = importlib.util.module_from_spec(_spec)
-sys.modules["docs_tables"] = tables
-_spec.loader.exec_module(tables)
+tables = docs_tables()
 
 
 def _marked() -> list[tuple[str, Path, list[str]]]:
@@ -39,12 +35,21 @@ def test_every_generator_has_its_table_and_every_mark_a_generator():
     assert all(len(lines) >= 3 for _, _, lines in MARKED)  # header, rule, at least one row
 
 
-@pytest.mark.parametrize("name, page, printed", MARKED,
-                         ids=[f"{p.name}:{n}" for n, p, _ in MARKED])
+HERE = [(n, p, lines) for n, p, lines in MARKED if n not in tables.COMPARED_IN]
+
+
+@pytest.mark.parametrize("name, page, printed", HERE,
+                         ids=[f"{p.name}:{n}" for n, p, _ in HERE])
 def test_docs_table_matches_a_fresh_computation(name, page, printed):
-    problems = tables.compare(printed, tables.TABLES[name]())
-    assert not problems, (f"{page.relative_to(ROOT)} table {name!r} is stale; "
-                          f"rerun `python docs/tables.py --write {name}`:\n" + "\n".join(problems))
+    problems = tables.check(name)
+    assert not problems, "\n".join(problems)
+
+
+@pytest.mark.parametrize("name", sorted(tables.COMPARED_IN))
+def test_tables_compared_elsewhere_are_compared_there(name):
+    """A table left to the test file that shares its computation is compared in that file."""
+    source = (ROOT / tables.COMPARED_IN[name]).read_text()
+    assert f'tables.check("{name}"' in source, tables.COMPARED_IN[name]
 
 
 @pytest.mark.parametrize("printed, fresh, ok", [

@@ -11,12 +11,14 @@
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.extend
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import largest_intermediate
+from conftest import docs_tables, largest_intermediate
 from test_checks import CONTROLS, _around, conformal_poisson, rigid_body, se3_system
 
 import metriplectic as m
@@ -169,10 +171,18 @@ def test_probe_path_gives_the_dense_verdicts(label):
 # ---------------------------------------------------------------------------- large n
 
 
+@functools.cache
+def large_report(algebra: str, broken: str | None = None):
+    """The probe check of the K_LARGE chain (one block ``broken``): computed once, asserted on
+    by the tests below and printed in docs/checks.md (:func:`residual_table`)."""
+    system = chain(K_LARGE, algebra, broken)
+    small = 1e-6 if broken == "small non-Casimir S" else 1.0
+    return system, check_structure(system, chain_states(system, small_last=small), method="auto")
+
+
 @pytest.mark.parametrize("algebra", ["so3", "se3"])
 def test_large_chains_pass_every_axiom_on_the_probe_path(algebra):
-    system = chain(K_LARGE, algebra)
-    report = check_structure(system, chain_states(system))
+    _, report = large_report(algebra)
     assert report.method == "probe" and report.n_probes == 8
     assert report.passed, report.format_table()
     for row in report.rows:
@@ -184,10 +194,7 @@ def test_large_chains_pass_every_axiom_on_the_probe_path(algebra):
 
 @pytest.mark.parametrize("broken", list(BROKEN))
 def test_large_chain_with_one_broken_block_fails_exactly_that_axiom(broken):
-    algebra = "se3" if broken == "Jacobi" else "so3"  # so(3) is Jacobi whatever is perturbed
-    system = chain(K_LARGE, algebra, broken)
-    small = 1e-6 if broken == "small non-Casimir S" else 1.0
-    report = check_structure(system, chain_states(system, small_last=small), method="auto")
+    _, report = large_report(_algebra(broken), broken)
     assert report.method == "probe"
     _assert_exactly(report, *BROKEN[broken])
 
@@ -260,17 +267,28 @@ def test_example_chain_checks_through_the_command_line(capsys, tmp_path):
     assert "300 components" in out and "probe path" in out and "all axioms pass" in out
 
 
+def _algebra(broken: str) -> str:
+    return "se3" if broken == "Jacobi" else "so3"  # so(3) is Jacobi whatever is perturbed
+
+
+def test_docs_table_is_this_computation():
+    """docs/checks.md's table "checks-probe" is the residual table of the reports above."""
+    tables = docs_tables()
+    problems = tables.check("checks-probe", residual_table().splitlines())
+    assert not problems, "\n".join(problems)
+    # the comparison bites: one residual of the page's table changed is caught
+    _, lines = tables.printed("checks-probe")
+    stale = lines[:2] + [lines[2].replace("e-1", "e+1", 1)] + lines[3:]
+    assert stale != lines and tables.compare(stale, residual_table().splitlines())
+
+
 def residual_table() -> str:
     """The probe residuals of every large-n control (docs/checks.md)."""
     header = "| system | " + " | ".join(AXIOMS) + " | failed |"
     lines = [header, "|" + "---|" * (len(AXIOMS) + 2)]
-    cases = [("so3", None), ("se3", None)] + [
-        ("se3" if b == "Jacobi" else "so3", b) for b in BROKEN
-    ]
+    cases = [("so3", None), ("se3", None)] + [(_algebra(b), b) for b in BROKEN]
     for algebra, broken in cases:
-        system = chain(K_LARGE, algebra, broken)
-        small = 1e-6 if broken == "small non-Casimir S" else 1.0
-        report = check_structure(system, chain_states(system, small_last=small))
+        system, report = large_report(algebra, broken)
         cells = [f"**{r.residual:.1e}**" if not r.passed else f"{r.residual:.1e}"
                  for r in report.rows]
         lines.append(f"| {system.name} | " + " | ".join(cells)

@@ -31,6 +31,7 @@ L0 = (1.0, 0.1, 0.1)
 CHI0 = (1.2, 0.3, -0.4)
 T_END = 4.0
 DTS = 0.1 / 2.0 ** np.arange(4)
+N_ROWS = 40  # saved intervals per run (every step at the largest dt)
 
 
 @pytest.fixture(scope="module")
@@ -54,8 +55,9 @@ def euler_reference(euler: tuple) -> np.ndarray:
 @pytest.fixture(scope="module")
 def split_runs(euler: tuple) -> list[dg.DGResult]:
     system, z0 = euler
-    return [dg.solve(system, z0, t0=0.0, dt=float(dt), n_steps=round(T_END / dt), split=True)
-            for dt in DTS]
+    # N_ROWS saved states at every dt: one compiled program serves the whole study
+    return [dg.solve(system, z0, t0=0.0, dt=float(dt), n_steps=round(T_END / dt),
+                     save_every=round(T_END / dt) // N_ROWS, split=True) for dt in DTS]
 
 
 def test_split_energy_is_conserved_to_round_off(euler: tuple, split_runs: list) -> None:
@@ -115,7 +117,8 @@ def test_negative_control_unsplit_scheme_gets_the_motion_wrong(
     monkeypatch.setattr(dg, "_require_casimir", lambda *a: None)
     errs = []
     for dt in DTS[:2]:
-        res = dg.solve(system, z0, t0=0.0, dt=float(dt), n_steps=round(T_END / dt))
+        res = dg.solve(system, z0, t0=0.0, dt=float(dt), n_steps=round(T_END / dt),
+                       save_every=round(T_END / dt) // N_ROWS)
         errs.append(np.abs(res.zs[-1] - euler_reference).max())
     assert min(errs) > 1e-2  # an O(1) change of the motion, not a discretisation error
 
