@@ -182,7 +182,7 @@ def large_report(algebra: str, broken: str | None = None):
 
 @pytest.mark.parametrize("algebra", ["so3", "se3"])
 def test_large_chains_pass_every_axiom_on_the_probe_path(algebra):
-    _, report = large_report(algebra)
+    _, report = large_report(algebra, None)
     assert report.method == "probe" and report.n_probes == 8
     assert report.passed, report.format_table()
     for row in report.rows:

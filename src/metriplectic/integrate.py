@@ -84,7 +84,7 @@ class _Plan(NamedTuple):
     rtol: float = DEFAULT_RTOL
     atol: float = DEFAULT_ATOL
     adaptive: bool = True
-    dt0: float | None = None
+    has_dt0: bool = False  # an initial (or fixed) step given: the program's input ``dyn[0]``
     # the discrete-gradient scheme
     linear: Any = None
     enforce: bool = True
@@ -99,7 +99,8 @@ class _Plan(NamedTuple):
             "save_states": self.save_states, "progress": self.progress,
         }
         if self.kind == "diffrax":
-            key.update(rtol=self.rtol, atol=self.atol, adaptive=self.adaptive, dt0=self.dt0,
+            key.update(rtol=self.rtol, atol=self.atol, adaptive=self.adaptive,
+                       has_dt0=self.has_dt0,
                        solver=None if self.solver is None else _cache.identity(self.solver))
         else:
             key.update(linear=list(self.linear), enforce=self.enforce)
@@ -139,10 +140,10 @@ def _build_solver(plan: _Plan, dyn: tuple) -> tuple[Any, Any, Any]:
             controller = diffrax.PIDController(rtol=plan.rtol, atol=plan.atol)
         else:
             controller = diffrax.ConstantStepSize()
-        return solver, controller, plan.dt0
+        return solver, controller, dyn[0] if plan.has_dt0 else None
     assert plan.info is not None
     solver, controller = _solver_and_controller(plan.info, plan.rtol, plan.atol, plan.adaptive)
-    return solver, controller, plan.dt0
+    return solver, controller, dyn[0] if plan.has_dt0 else None
 
 
 def _solve_impl(system: MetriplecticSystem, z0: jax.Array, ts: jax.Array, dyn: tuple,
@@ -248,7 +249,8 @@ def _solve(system: MetriplecticSystem, z0: np.ndarray, ts: np.ndarray, plan: _Pl
     """The one driver: every method is one compiled :func:`diffrax.diffeqsolve` program.
 
     ``ts``: the save times, from ``t0`` to ``t_end`` (for the discrete-gradient scheme, every
-    ``save_every``-th step end); ``dyn``: the scheme's ``(dt, newton_tol, max_newton)``. The
+    ``save_every``-th step end); ``dyn``: the scheme's ``(dt, newton_tol, max_newton)``, or a
+    diffrax method's ``(dt0,)`` when one is given. The
     program takes flat arrays (the system's parameters, ``z0``, ``ts``, ``dyn``) and is kept
     in the compiled-program cache: a repeated call (same system functions, shapes, method and
     options, in this process or a later one) loads the executable instead of importing diffrax,
@@ -624,8 +626,10 @@ def _integrate_diffrax(
     plan = _Plan(kind="diffrax", method=info.name, max_steps=int(max_steps), event=event,
                  observables=options["observables"], save_states=options["save_states"],
                  progress=options["progress"], info=info if solver_obj is None else None,
-                 solver=solver_obj, rtol=rtol, atol=atol, adaptive=adaptive, dt0=dt)
-    solved = _solve(system, z0, ts, plan)
+                 solver=solver_obj, rtol=rtol, atol=atol, adaptive=adaptive,
+                 has_dt0=dt is not None)
+    # the step is an input of the program: one compilation serves every dt of a study
+    solved = _solve(system, z0, ts, plan, dyn=() if dt is None else (np.float64(dt),))
     if np.any(solved.failed):
         idx = int(np.argmax(np.atleast_1d(solved.failed)))
         t_stop = float(np.atleast_1d(solved.t_final)[idx])
