@@ -13,7 +13,6 @@ import functools
 import math
 from typing import Any
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -26,10 +25,16 @@ enable_x64()
 __all__ = ["corrected_eq22_matrix", "cycle_state", "lspace_jacobian", "paper_eq22_matrix"]
 
 
-@eqx.filter_jit
 def _field_and_jacobian(system: Any, z: jax.Array) -> tuple[jax.Array, jax.Array]:
-    # compiled once per system type (the parameters are traced): eager evaluation of the
-    # jacobian dispatches hundreds of primitives one by one and takes seconds
+    """The field and its :func:`jax.jacfwd` Jacobian at ``z``: one compiled program per system
+    type, whatever its parameters and labels (kept in the compiled-program cache); eager
+    evaluation of the Jacobian dispatches hundreds of primitives one by one and takes seconds."""
+    from .. import _cache
+
+    return _cache.call_on_system("field-jacobian", _field_and_jacobian_impl, system, z)
+
+
+def _field_and_jacobian_impl(system: Any, z: jax.Array) -> tuple[jax.Array, jax.Array]:
     return system.vector_field(z), jax.jacfwd(system.vector_field)(z)
 
 

@@ -68,7 +68,8 @@ def cycle_convergence_data(
     z_cycle0 = np.concatenate([chi_end, rbe.canonical_momentum(chi_end, [0, inertia_arr[1] * W,
                                                                          0])])
     period = 2 * math.pi / abs(W)
-    cyc = rbe.integrate_euler(system, z_cycle0, period, n_save=400)
+    # as many rows as the trajectory: the same compiled solve serves both
+    cyc = rbe.integrate_euler(system, z_cycle0, period, n_save=n_save)
     # a reference line through the distance at the start of the linear regime
     t = np.asarray(traj.t)
     i0 = int(np.argmax(dist < 0.05)) if np.any(dist < 0.05) else 0
