@@ -37,6 +37,7 @@ idles (its updates are masked) until the last lane finishes.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -62,12 +63,38 @@ ERROR_EXPONENT = -1.0 / 8.0  # error estimator of order 7
 
 
 def dop853_tableau() -> dict[str, np.ndarray]:
-    """The DOP853 coefficients (SciPy's, from Hairer's Fortran code): A, B, C, E3, E5."""
-    from scipy.integrate._ivp import dop853_coefficients as c
+    """The DOP853 coefficients (SciPy's, from Hairer's Fortran code): A, B, C, E3, E5.
 
+    Read from SciPy's own coefficient module (NumPy only) without importing
+    ``scipy.integrate``, whose import (scipy.special, scipy.sparse, ...) took 0.4 s of a cold
+    ensemble call.
+    """
+    c = _scipy_dop853_coefficients()
     n = c.N_STAGES
     return {"A": np.asarray(c.A[:n, :n]), "B": np.asarray(c.B), "C": np.asarray(c.C[:n]),
             "E3": np.asarray(c.E3), "E5": np.asarray(c.E5)}
+
+
+@functools.cache
+def _scipy_dop853_coefficients() -> Any:
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    import scipy
+
+    name = "scipy.integrate._ivp.dop853_coefficients"
+    if name in sys.modules:
+        return sys.modules[name]
+    path = Path(scipy.__file__).parent / "integrate" / "_ivp" / "dop853_coefficients.py"
+    if not path.is_file():  # a SciPy laid out otherwise: the regular import
+        import importlib
+
+        return importlib.import_module(name)
+    spec = importlib.util.spec_from_file_location("_metriplectic_dop853_coefficients", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def _rms(x: jax.Array) -> jax.Array:
@@ -139,8 +166,10 @@ def solve_ensemble(
     A, Bw, E3, E5 = tab["A"], tab["B"], tab["E3"], tab["E5"]
     n_stages = len(Bw)
     # Rows padded to the n_stages + 1 stored stages (the last is the FSAL evaluation at z_new).
-    a_rows = jnp.asarray(np.pad(np.asarray(A, float)[:n_stages, :n_stages], ((0, 0), (0, 1))))
-    b_row = jnp.asarray(np.pad(np.asarray(Bw, float), (0, 1)))
+    # The last row is B: the loop's last "stage" is the FSAL evaluation at z_new.
+    a_np = np.pad(np.asarray(A, float)[:n_stages, :n_stages], ((0, 0), (0, 1)))
+    b_np = np.pad(np.asarray(Bw, float), (0, 1))
+    a_rows = jnp.asarray(np.vstack([a_np, b_np]))
     e5_row, e3_row = jnp.asarray(np.asarray(E5, float)), jnp.asarray(np.asarray(E3, float))
     n, n_starts = z0.shape
     S = n_starts if slots is None else max(1, min(int(slots), n_starts))
@@ -182,16 +211,17 @@ def solve_ensemble(
         hit = t + h_abs >= target
         h = jnp.where(hit, target - t, h_abs)
         # The stages as a loop, not unrolled: one field evaluation in the program instead of 13
-        # (XLA compiles the program in about half the time).
+        # (XLA compiles the program in about half the time). Its last pass is the FSAL
+        # evaluation f(z_new), z_new = z + h B.k, the same arithmetic as z_new below.
         ks = jnp.zeros((n_stages + 1, n, S), dtype).at[0].set(f)
 
-        def stage(s: jax.Array, ks: jax.Array) -> jax.Array:
-            return ks.at[s].set(field(z + h * jnp.tensordot(a_rows[s], ks, axes=1)))
+        def stage(s: jax.Array, carry: tuple) -> tuple:
+            ks, _ = carry
+            z_s = z + h * jnp.tensordot(a_rows[s], ks, axes=1)
+            return ks.at[s].set(field(z_s)), z_s
 
-        ks = jax.lax.fori_loop(1, n_stages, stage, ks)
-        z_new = z + h * jnp.tensordot(b_row, ks, axes=1)
-        f_new = field(z_new)
-        ks = ks.at[n_stages].set(f_new)
+        ks, z_new = jax.lax.fori_loop(1, n_stages + 1, stage, (ks, z))
+        f_new = ks[n_stages]
         scale = atol + jnp.maximum(jnp.abs(z), jnp.abs(z_new)) * rtol
         e5 = jnp.tensordot(e5_row, ks, axes=1) / scale
         e3 = jnp.tensordot(e3_row, ks, axes=1) / scale
