@@ -8,6 +8,7 @@ import shutil
 import tempfile
 
 import jax
+import jax.monitoring
 import numpy as np
 import pytest
 
@@ -31,6 +32,24 @@ MAX_WORKERS = 8
 
 def pytest_xdist_auto_num_workers(config):
     return max(1, min(os.cpu_count() or 1, MAX_WORKERS))
+
+
+_COMPILES: list[float] = []
+
+
+def _on_compile(event: str, duration: float, **kwargs) -> None:
+    if event == "/jax/core/compile/backend_compile_duration":
+        _COMPILES.append(duration)
+
+
+jax.monitoring.register_event_duration_secs_listener(_on_compile)
+
+
+def compiles(fn):
+    """``(fn(), number of XLA compilations it made)``."""
+    before = len(_COMPILES)
+    out = fn()
+    return out, len(_COMPILES) - before
 
 
 def docs_tables():

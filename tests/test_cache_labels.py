@@ -10,8 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-import jax.monitoring
 import numpy as np
+from conftest import compiles
 
 import metriplectic as mp
 from metriplectic import _cache
@@ -19,17 +19,6 @@ from metriplectic.state import StateLayout
 from metriplectic.zoo.rigid_body import rigid_body
 
 ROOT = Path(__file__).resolve().parents[1]
-COMPILES: list[str] = []
-
-
-def _on_compile(event: str, duration: float, **kwargs: object) -> None:
-    if event == "/jax/core/compile/backend_compile_duration":
-        COMPILES.append(event)
-
-
-jax.monitoring.register_event_duration_secs_listener(_on_compile)
-
-
 def _relabelled(system, **labels):
     kw = dict(names=system.names, name=system.name, description=system.description) | labels
     return mp.MetriplecticSystem(J=system.poisson_fn, G=system.metric_fn, H=system.energy_fn,
@@ -37,21 +26,15 @@ def _relabelled(system, **labels):
                                  params=system.params, **kw)
 
 
-def _compiles(fn):
-    before = len(COMPILES)
-    out = fn()
-    return out, len(COMPILES) - before
-
-
 L0 = np.array([0.1, 1.0, 0.1])
 
 
 def test_systems_differing_only_in_labels_share_one_program(program_cache):
     a = rigid_body((10.0, 5.0, 1.0), 0.1)
-    first, n_first = _compiles(lambda: mp.integrate(a, L0, 2.0, n_save=4))
+    first, n_first = compiles(lambda: mp.integrate(a, L0, 2.0, n_save=4))
     assert n_first >= 2  # the initial check and the solve (the counter works)
     b = _relabelled(a, names=("La", "Lb", "Lc"), name="spinning top", description="relabelled")
-    second, n_second = _compiles(lambda: mp.integrate(b, L0, 2.0, n_save=4))
+    second, n_second = compiles(lambda: mp.integrate(b, L0, 2.0, n_save=4))
     assert n_second == 0
     assert len(list(program_cache.iterdir())) == 2  # nothing new stored either
     np.testing.assert_array_equal(second.z, first.z)
@@ -65,7 +48,7 @@ def test_a_change_of_the_computation_compiles_anew(program_cache):
     a = rigid_body((10.0, 5.0, 1.0), 0.1)
     mp.integrate(a, L0, 2.0, n_save=4)
     other_casimir = rigid_body((10.0, 5.0, 1.0), 0.1, casimir=lambda x: x, k=0.1)
-    _, n = _compiles(lambda: mp.integrate(other_casimir, L0, 2.0, n_save=4))
+    _, n = compiles(lambda: mp.integrate(other_casimir, L0, 2.0, n_save=4))
     assert n >= 1 and len(list(program_cache.iterdir())) > 2
     assert _cache.identity(other_casimir) != _cache.identity(a)
 

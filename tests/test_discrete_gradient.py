@@ -25,6 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import compiles
 from scipy.integrate import solve_ivp
 
 import metriplectic as m
@@ -451,6 +452,22 @@ def test_one_compilation_serves_every_parameter_and_step_size() -> None:
                    newton_tol=1e-14, max_newton=12)
     assert len(traces) == n_traces
     assert not np.allclose(first.zs, second.zs)
+
+
+def test_one_compilation_serves_every_step_count(program_cache) -> None:
+    """The step count and saving stride are inputs too: the same 11 saved rows of 40 and of 80
+    steps (a convergence study over dt) compile once, while 21 rows compile anew (the control)."""
+    system = servo_body()
+    coarse, n_first = compiles(lambda: solve(system, L0, t0=0.0, dt=0.1, n_steps=40,
+                                             save_every=4))
+    assert n_first >= 1
+    fine, n_more = compiles(lambda: solve(system, L0, t0=0.0, dt=0.05, n_steps=80,
+                                          save_every=8))
+    assert n_more == 0 and fine.stats["steps"] == 80
+    np.testing.assert_allclose(fine.zs, coarse.zs, rtol=0, atol=1e-3)  # one motion, two dt
+    assert np.abs(fine.zs - coarse.zs).max() > 0
+    _, n_rows = compiles(lambda: solve(system, L0, t0=0.0, dt=0.05, n_steps=80, save_every=4))
+    assert n_rows >= 1
 
 
 # ----------------------------------------------------------------------------- measured numbers

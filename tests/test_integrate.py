@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import dop853, loglog_slope, servo_field
+from conftest import compiles, dop853, loglog_slope, servo_field
 
 from metriplectic.integrate import IntegrationError, integrate
 from metriplectic.integrators.methods import METHODS, get_method
@@ -29,6 +29,24 @@ def test_declared_order_is_reached(name):
         errs.append(np.abs(traj.z[-1] - ref).max())
     slope = loglog_slope(STEPS[name], errs)
     assert abs(slope - get_method(name).order) < 0.4, (slope, errs)
+
+
+def test_one_compilation_serves_every_fixed_step(program_cache):
+    """dt is an input of the compiled solve: the runs of an order study compile once, while a
+    changed number of saved rows compiles anew (the control)."""
+    system = rigid_body(I, 0.1)
+
+    def run(dt, n_save=1):
+        return integrate(system, L0, 2.0, method="tsit5", dt=dt, adaptive=False, n_save=n_save)
+
+    first, n_first = compiles(lambda: run(0.2))
+    assert n_first >= 1
+    more, n_more = compiles(lambda: [run(0.1), run(0.05)])
+    assert n_more == 0
+    assert [r.stats["steps"] for r in [first, *more]] == [10, 20, 40]
+    assert len({float(r.z[-1, 0]) for r in [first, *more]}) == 3  # three different runs
+    _, n_rows = compiles(lambda: run(0.05, n_save=2))
+    assert n_rows >= 1
 
 
 def test_order_test_catches_a_wrong_declaration():
