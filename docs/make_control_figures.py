@@ -51,33 +51,41 @@ def _save(fig, name):
     plt.close(fig)
 
 
+INERTIA_CASES = ([("I1", e) for e in (-0.85, -0.6, -0.4, -0.2, -0.1, 0.0, 0.1, 0.2, 0.5, 1.0)]
+                 + [("I3", e) for e in (-0.5, 0.5, 7.0)] + [("all", 0.5)])
+INERTIA_HEADER = ["| error on | eps | estimate | linear target axis, rate | final axis | "
+                  "time to 1 deg | energy drift | final spin-rate error | max relative power |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+
+
+def inertia_error_case(which, eps):
+    """One row of the inertia-error table: the servo run with one estimate off by ``eps``."""
+    est = I.copy()
+    if which == "all":
+        est *= 1 + eps
+    else:
+        est[int(which[1]) - 1] *= 1 + eps
+    r = simulate_control(I, G, L0, inertia_estimate=est, t_end=2500, n_save=10000)
+    s = r.summary
+    return {"which": which, "eps": eps, "estimate": est.tolist(),
+            "final_axis": s["final_axis"], "time_to_1deg": s["time_to_1deg"],
+            "rate": s["prediction"].get("rate"),
+            "target": s["prediction"].get("target_axis"),
+            "energy_drift": s["energy_drift"], "spin_rate_error": s["spin_rate_error"],
+            "max_relative_power": s["max_relative_power"]}
+
+
+def inertia_error_line(r):
+    return (f"| {r['which']} | {r['eps']:+.2f} | ({', '.join(f'{v:g}' for v in r['estimate'])})"
+            f" | {_f(r['target'], 'd', 'none')}, {_f(r['rate'], '.5f', '-')} | "
+            f"{r['final_axis']} | "
+            f"{_f(r['time_to_1deg'])} | {r['energy_drift']:+.2e} | "
+            f"{r['spin_rate_error']:+.2e} | {r['max_relative_power']:.1e} |")
+
+
 def inertia_error():
-    rows = []
-    cases = [("I1", e) for e in (-0.85, -0.6, -0.4, -0.2, -0.1, 0.0, 0.1, 0.2, 0.5, 1.0)]
-    cases += [("I3", e) for e in (-0.5, 0.5, 7.0)] + [("all", 0.5)]
-    for which, eps in cases:
-        est = I.copy()
-        if which == "all":
-            est *= 1 + eps
-        else:
-            est[int(which[1]) - 1] *= 1 + eps
-        r = simulate_control(I, G, L0, inertia_estimate=est, t_end=2500, n_save=10000)
-        s = r.summary
-        rows.append({"which": which, "eps": eps, "estimate": est.tolist(),
-                     "final_axis": s["final_axis"], "time_to_1deg": s["time_to_1deg"],
-                     "rate": s["prediction"].get("rate"),
-                     "target": s["prediction"].get("target_axis"),
-                     "energy_drift": s["energy_drift"], "spin_rate_error": s["spin_rate_error"],
-                     "max_relative_power": s["max_relative_power"]})
-    print("\n| error on | eps | estimate | linear target axis, rate | final axis | time to 1 deg "
-          "| energy drift | final spin-rate error | max relative power |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        print(f"| {r['which']} | {r['eps']:+.2f} | ({', '.join(f'{v:g}' for v in r['estimate'])})"
-              f" | {_f(r['target'], 'd', 'none')}, {_f(r['rate'], '.5f', '-')} | "
-              f"{r['final_axis']} | "
-              f"{_f(r['time_to_1deg'])} | {r['energy_drift']:+.2e} | "
-              f"{r['spin_rate_error']:+.2e} | {r['max_relative_power']:.1e} |")
+    rows = [inertia_error_case(which, eps) for which, eps in INERTIA_CASES]
+    print("\n" + "\n".join(INERTIA_HEADER + [inertia_error_line(r) for r in rows]))
     sel = [r for r in rows if r["which"] == "I1"]
     eps = [r["eps"] for r in sel]
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
@@ -101,23 +109,35 @@ def inertia_error():
     return rows
 
 
+TORQUE_FRACTIONS = (1.0, 0.5, 0.3, 0.2, 0.1, 0.05, 0.02)
+TORQUE_HEADER = ["| TMAX / peak | TMAX | time to 1 deg | energy drift | max relative power |",
+                 "|---|---|---|---|---|"]
+
+
+def unlimited_peak_torque():
+    return simulate_control(I, G, L0, t_end=3000, n_save=12000).summary["peak_torque"]
+
+
+def torque_limit_case(frac, peak):
+    """One row of the torque-limit table: the servo run with ``|tau| <= frac * peak``."""
+    lim = None if frac == 1.0 else frac * peak
+    s = simulate_control(I, G, L0, torque_limit=lim, t_end=3000, n_save=12000).summary
+    return {"fraction": frac, "torque_limit": lim, "time_to_1deg": s["time_to_1deg"],
+            "energy_drift": s["energy_drift"], "max_relative_power": s["max_relative_power"],
+            "peak_torque": s["peak_torque"]}
+
+
+def torque_limit_line(r):
+    return (f"| {r['fraction']:g} | {_f(r['torque_limit'], '.3g', 'none')} | "
+            f"{_f(r['time_to_1deg'])} "
+            f"| {r['energy_drift']:+.1e} | {r['max_relative_power']:.1e} |")
+
+
 def torque_limit():
-    free = simulate_control(I, G, L0, t_end=3000, n_save=12000).summary
-    peak = free["peak_torque"]
-    rows = []
-    for frac in (1.0, 0.5, 0.3, 0.2, 0.1, 0.05, 0.02):
-        lim = None if frac == 1.0 else frac * peak
-        s = simulate_control(I, G, L0, torque_limit=lim, t_end=3000, n_save=12000).summary
-        rows.append({"fraction": frac, "torque_limit": lim, "time_to_1deg": s["time_to_1deg"],
-                     "energy_drift": s["energy_drift"],
-                     "max_relative_power": s["max_relative_power"]})
+    peak = unlimited_peak_torque()
+    rows = [torque_limit_case(frac, peak) for frac in TORQUE_FRACTIONS]
     print(f"\nPeak torque without limit: {peak:.5g}\n")
-    print("| TMAX / peak | TMAX | time to 1 deg | energy drift | max relative power |")
-    print("|---|---|---|---|---|")
-    for r in rows:
-        print(f"| {r['fraction']:g} | {_f(r['torque_limit'], '.3g', 'none')} | "
-              f"{_f(r['time_to_1deg'])} "
-              f"| {r['energy_drift']:+.1e} | {r['max_relative_power']:.1e} |")
+    print("\n".join(TORQUE_HEADER + [torque_limit_line(r) for r in rows]))
     fig, ax = plt.subplots(figsize=(5, 3.5))
     ax.plot([r["fraction"] for r in rows],
             [np.nan if r["time_to_1deg"] is None else r["time_to_1deg"] for r in rows], "o-")

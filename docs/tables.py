@@ -197,6 +197,24 @@ def _checks_probe() -> list[str]:
         .splitlines()
 
 
+# ----------------------------------------------------------------------------- the control law
+def _control():
+    return _load(DOCS / "make_control_figures.py", "_docs_make_control_figures")
+
+
+def _control_inertia_error() -> list[str]:
+    c = _control()
+    return c.INERTIA_HEADER + [c.inertia_error_line(c.inertia_error_case(w, e))
+                               for w, e in c.INERTIA_CASES]
+
+
+def _control_torque_limit() -> list[str]:
+    c = _control()
+    peak = c.unlimited_peak_torque()
+    return c.TORQUE_HEADER + [c.torque_limit_line(c.torque_limit_case(f, peak))
+                              for f in c.TORQUE_FRACTIONS]
+
+
 TABLES: dict[str, Callable[[], list[str]]] = {
     "friction-oscillator": lambda: _friction("friction-oscillator"),
     "friction-pendulum": lambda: _friction("friction-pendulum"),
@@ -208,12 +226,18 @@ TABLES: dict[str, Callable[[], list[str]]] = {
     "cycle-exponents": _cycle_exponents,
     "checks-dense": _checks_dense,
     "checks-probe": _checks_probe,
+    "control-inertia-error": _control_inertia_error,
+    "control-torque-limit": _control_torque_limit,
 }
 
 
 #: Tables compared by the test file that computes the same results for its own assertions (it
 #: reuses them instead of computing them twice); tests/test_docs_tables.py compares the others.
-COMPARED_IN: dict[str, str] = {"checks-probe": "tests/test_probes.py"}
+#: The control tables take a minute to compute whole; tests/test_control.py recomputes some of
+#: their rows (a ``None`` row of a fresh table is not compared).
+COMPARED_IN: dict[str, str] = {"checks-probe": "tests/test_probes.py",
+                               "control-inertia-error": "tests/test_control.py",
+                               "control-torque-limit": "tests/test_control.py"}
 
 
 # ----------------------------------------------------------------------------- pages
@@ -245,9 +269,9 @@ def printed(name: str) -> tuple[Path, list[str]]:
     raise KeyError(f"no page marks a table {name!r}")
 
 
-def check(name: str, fresh: list[str] | None = None) -> list[str]:
+def check(name: str, fresh: list[str | None] | None = None) -> list[str]:
     """The differences between the printed table ``name`` and ``fresh`` (default: computed
-    anew by :data:`TABLES`); empty when they agree."""
+    anew by :data:`TABLES`; a ``None`` line is a row not recomputed); empty when they agree."""
     page, lines = printed(name)
     problems = compare(lines, TABLES[name]() if fresh is None else fresh)
     if problems:
@@ -305,16 +329,19 @@ def numbers_agree(printed: str, fresh: str) -> bool:
     return bool(abs(a - b) <= 0.5001 * unit + 1e-12 * abs(a))
 
 
-def compare(printed: list[str], fresh: list[str]) -> list[str]:
+def compare(printed: list[str], fresh: list[str | None]) -> list[str]:
     """The differences between a page's table and a fresh one (empty: they agree)."""
     def cells(lines: list[str]) -> list[list[str]]:
         return [[c.strip() for c in line.strip().strip("|").split("|")] for line in lines]
 
     problems = []
-    p_rows, f_rows = cells(printed), cells(fresh)
-    if len(p_rows) != len(f_rows):
-        return [f"{len(p_rows)} rows printed, {len(f_rows)} computed"]
+    if len(printed) != len(fresh):
+        return [f"{len(printed)} rows printed, {len(fresh)} computed"]
+    skip = {i for i, line in enumerate(fresh) if line is None}
+    p_rows, f_rows = cells(printed), cells([line or "" for line in fresh])
     for i, (pr, fr) in enumerate(zip(p_rows, f_rows)):
+        if i in skip:
+            continue
         if len(pr) != len(fr):
             problems.append(f"row {i}: {len(pr)} cells printed, {len(fr)} computed")
             continue

@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import EPS, dop853, loglog_slope, servo_field
+from conftest import EPS, docs_tables, dop853, loglog_slope, servo_field
 
 from metriplectic.cli import main
 from metriplectic.control import (
@@ -342,3 +342,30 @@ def test_cli_bad_input_is_one_line_exit_2(args, capsys):
         code = exc.code
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and "Traceback" not in err
+
+
+def test_docs_control_tables_rows_are_this_computation():
+    """Rows of docs/control.md's torque-limit and inertia-error tables, recomputed (the whole
+    tables take a minute: ``python docs/tables.py control-torque-limit control-inertia-error``).
+    """
+    tables = docs_tables()
+    c = tables._control()
+    free = c.torque_limit_case(1.0, None)
+    fresh = c.TORQUE_HEADER + [None] * len(c.TORQUE_FRACTIONS)
+    for frac in (1.0, 0.1):
+        r = free if frac == 1.0 else c.torque_limit_case(frac, free["peak_torque"])
+        fresh[2 + c.TORQUE_FRACTIONS.index(frac)] = c.torque_limit_line(r)
+    problems = tables.check("control-torque-limit", fresh)
+    page, lines = tables.printed("control-torque-limit")
+    assert f"unlimited peak torque {free['peak_torque']:.5g}" in page.read_text()
+    inertia = c.INERTIA_HEADER + [None] * len(c.INERTIA_CASES)
+    for case in (("I1", 0.0), ("I1", 0.5)):
+        inertia[2 + c.INERTIA_CASES.index(case)] = c.inertia_error_line(
+            c.inertia_error_case(*case))
+    problems += tables.check("control-inertia-error", inertia)
+    assert not problems, "\n".join(problems)
+    # the comparison bites: the recomputed row against a stale copy of the page's row
+    row = 2 + c.TORQUE_FRACTIONS.index(0.1)
+    stale = lines[:row] + [lines[row].replace("| 938.6 |", "| 900.0 |")] + lines[row + 1:]
+    assert stale != lines and tables.compare(stale, fresh)
+
