@@ -598,3 +598,44 @@ def test_matrix_free_chain_conserves_energy_and_matches_the_dense_chain() -> Non
 def test_unknown_linear_solver_is_a_one_line_error() -> None:
     with pytest.raises(ValueError, match=r"^linear_solver: expected one of auto, lu, gmres"):
         solve(servo_body(), L0, t0=0.0, dt=0.1, n_steps=2, linear_solver="cg")
+
+
+def test_saved_rows_are_the_step_states_bit_for_bit() -> None:
+    """Every saved row is the state the scheme's step map gives, iterated by hand, bit for bit;
+    with diffrax's plain linear interpolation on the same save grid (the control) rows are
+    y0 + 1 * (y1 - y0), which is not y1 in floating point."""
+    import diffrax
+
+    from metriplectic.integrators import dg_solver
+
+    system = servo_body()
+    res = solve(system, L0, t0=0.3, dt=0.1, n_steps=60, save_every=3)
+    lin = dg._Linear("lu", dense_size=system.has_dense)
+    step = jax.jit(lambda z: dg._step(system, z, jnp.asarray(0.1),
+                                      jnp.asarray(dg.DEFAULT_NEWTON_TOL),
+                                      jnp.asarray(30), True, lin)[0])  # solve()'s max_newton
+    z, rows = jnp.asarray(L0), [np.asarray(L0)]
+    for k in range(1, 61):
+        z = step(z)
+        if k % 3 == 0:
+            rows.append(np.asarray(z))
+    np.testing.assert_array_equal(res.zs, np.stack(rows))
+    # the control: a save time an ulp before a step's end (the grid and the controller's times
+    # differ by rounding) gets y0 + (1 - eps)(y1 - y0) from linear interpolation, not y1
+    y0 = jnp.asarray([0.1, 0.7, -0.3])
+    y1 = y0 + jnp.asarray([4.9, -3.1, 2.2])
+    plain = diffrax.LocalLinearInterpolation(t0=0.3, t1=0.4, y0=y0, y1=y1)
+    exact = dg_solver.StepEndInterpolation(t0=0.3, t1=0.4, y0=y0, y1=y1)
+    t_near = float(np.nextafter(0.4, 0.0))
+    assert not np.array_equal(np.asarray(plain.evaluate(t_near)), np.asarray(y1))
+    np.testing.assert_array_equal(np.asarray(exact.evaluate(t_near)), np.asarray(y1))
+    np.testing.assert_array_equal(np.asarray(exact.evaluate(np.nextafter(0.3, 1.0))),
+                                  np.asarray(y0))
+    np.testing.assert_allclose(np.asarray(exact.evaluate(0.35)), np.asarray(plain.evaluate(0.35)),
+                               rtol=0, atol=0)
+
+
+def test_more_steps_than_one_run_makes_is_a_one_line_error() -> None:
+    with pytest.raises(ValueError, match=r"^dt: 1073741825 steps of the fixed-step scheme, more "
+                                         r"than the 1073741824 one run can make"):
+        solve(servo_body(), L0, t0=0.0, dt=1e-9, n_steps=2**30 + 1)

@@ -165,8 +165,8 @@ def solve_ensemble(
     tab = dop853_tableau() if tableau is None else tableau
     A, Bw, E3, E5 = tab["A"], tab["B"], tab["E3"], tab["E5"]
     n_stages = len(Bw)
-    # Rows padded to the n_stages + 1 stored stages (the last is the FSAL evaluation at z_new).
-    # The last row is B: the loop's last "stage" is the FSAL evaluation at z_new.
+    # Rows padded to the n_stages + 1 stored stages, and B as the last row: the loop's last
+    # pass is the FSAL evaluation at z_new.
     a_np = np.pad(np.asarray(A, float)[:n_stages, :n_stages], ((0, 0), (0, 1)))
     b_np = np.pad(np.asarray(Bw, float), (0, 1))
     a_rows = jnp.asarray(np.vstack([a_np, b_np]))

@@ -250,11 +250,12 @@ def _solve(system: MetriplecticSystem, z0: np.ndarray, ts: np.ndarray, plan: _Pl
 
     ``ts``: the save times, from ``t0`` to ``t_end`` (for the discrete-gradient scheme, every
     ``save_every``-th step end); ``dyn``: the scheme's ``(dt, newton_tol, max_newton)``, or a
-    diffrax method's ``(dt0,)`` when one is given. The
-    program takes flat arrays (the system's parameters, ``z0``, ``ts``, ``dyn``) and is kept
-    in the compiled-program cache: a repeated call (same system functions, shapes, method and
-    options, in this process or a later one) loads the executable instead of importing diffrax,
-    tracing and compiling; see :mod:`metriplectic._cache`.
+    diffrax method's ``(dt0,)`` when one is given. The program takes flat arrays (the system's
+    parameters, ``z0``, ``ts``, ``dyn``) and is kept in the compiled-program cache: a repeated
+    call (same system functions, shapes, method and options, in this process or a later one)
+    loads the executable instead of importing diffrax, tracing and compiling; see
+    :mod:`metriplectic._cache`. Step sizes, step counts and save times are inputs, so one
+    program serves a whole convergence study; the number of saved rows is part of its shape.
     """
     from . import _cache
 

@@ -147,10 +147,6 @@ __all__ = [
 ]
 
 _EPS = float(np.finfo(np.float64).eps)
-
-#: The most steps one run makes: the bound of the compiled step loop, the same for every run
-#: (the actual count is ``(t_end - t0)/dt``, an input of the program).
-_MAX_STEPS = 2**30
 _TINY = float(np.finfo(np.float64).tiny)
 #: Vectors (the step, the discrete gradients) whose largest component is at most this are treated
 #: as zero by the corrections: their squares would underflow inside the Newton Jacobian.
@@ -158,6 +154,10 @@ _FLOOR = 1.0e-150
 
 #: Default Newton tolerance, relative to :math:`\max(\|z_0\|_\infty, \|z_1\|_\infty)`.
 DEFAULT_NEWTON_TOL = 8.0 * _EPS
+
+#: The most steps one run makes: the bound of the compiled step loop, the same for every run
+#: (the actual count is ``(t_end - t0)/dt``, an input of the program).
+_MAX_STEPS = 2**30
 #: The quadrature numerator is used when it agrees with the value one to this many eps.
 _SIGNIFICANCE = 16.0
 #: 3-point Gauss-Legendre on [-1/2, 1/2]: the off-centre node and its weight.
