@@ -84,7 +84,7 @@ def inertia_error_line(r):
 
 
 def inertia_error():
-    rows = [inertia_error_case(which, eps) for which, eps in INERTIA_CASES]
+    rows = inertia_error_rows()
     print("\n" + "\n".join(INERTIA_HEADER + [inertia_error_line(r) for r in rows]))
     sel = [r for r in rows if r["which"] == "I1"]
     eps = [r["eps"] for r in sel]
@@ -114,10 +114,6 @@ TORQUE_HEADER = ["| TMAX / peak | TMAX | time to 1 deg | energy drift | max rela
                  "|---|---|---|---|---|"]
 
 
-def unlimited_peak_torque():
-    return simulate_control(I, G, L0, t_end=3000, n_save=12000).summary["peak_torque"]
-
-
 def torque_limit_case(frac, peak):
     """One row of the torque-limit table: the servo run with ``|tau| <= frac * peak``."""
     lim = None if frac == 1.0 else frac * peak
@@ -133,9 +129,20 @@ def torque_limit_line(r):
             f"| {r['energy_drift']:+.1e} | {r['max_relative_power']:.1e} |")
 
 
+def torque_limit_rows():
+    """Every row of the torque-limit table; the unlimited run (the first) sets the peak."""
+    free = torque_limit_case(1.0, None)
+    return [free] + [torque_limit_case(frac, free["peak_torque"])
+                     for frac in TORQUE_FRACTIONS[1:]]
+
+
+def inertia_error_rows():
+    return [inertia_error_case(which, eps) for which, eps in INERTIA_CASES]
+
+
 def torque_limit():
-    peak = unlimited_peak_torque()
-    rows = [torque_limit_case(frac, peak) for frac in TORQUE_FRACTIONS]
+    rows = torque_limit_rows()
+    peak = rows[0]["peak_torque"]
     print(f"\nPeak torque without limit: {peak:.5g}\n")
     print("\n".join(TORQUE_HEADER + [torque_limit_line(r) for r in rows]))
     fig, ax = plt.subplots(figsize=(5, 3.5))

@@ -204,15 +204,12 @@ def _control():
 
 def _control_inertia_error() -> list[str]:
     c = _control()
-    return c.INERTIA_HEADER + [c.inertia_error_line(c.inertia_error_case(w, e))
-                               for w, e in c.INERTIA_CASES]
+    return c.INERTIA_HEADER + [c.inertia_error_line(r) for r in c.inertia_error_rows()]
 
 
 def _control_torque_limit() -> list[str]:
     c = _control()
-    peak = c.unlimited_peak_torque()
-    return c.TORQUE_HEADER + [c.torque_limit_line(c.torque_limit_case(f, peak))
-                              for f in c.TORQUE_FRACTIONS]
+    return c.TORQUE_HEADER + [c.torque_limit_line(r) for r in c.torque_limit_rows()]
 
 
 TABLES: dict[str, Callable[[], list[str]]] = {

@@ -601,9 +601,9 @@ def test_unknown_linear_solver_is_a_one_line_error() -> None:
 
 
 def test_saved_rows_are_the_step_states_bit_for_bit() -> None:
-    """Every saved row is the state the scheme's step map gives, iterated by hand, bit for bit;
-    with diffrax's plain linear interpolation on the same save grid (the control) rows are
-    y0 + 1 * (y1 - y0), which is not y1 in floating point."""
+    """Every saved row is the state the scheme's step map gives, iterated by hand, bit for bit.
+    The control: at a save time an ulp off a step's end, diffrax's plain linear interpolation
+    gives y0 + (1 - eps)(y1 - y0), not y1; the scheme's interpolation gives y1."""
     import diffrax
 
     from metriplectic.integrators import dg_solver
