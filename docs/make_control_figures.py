@@ -1,8 +1,11 @@
 """Figures and tables of docs/control.md: ``python docs/make_control_figures.py [--only NAME]``.
 
 Writes ``docs/figures/control-*.png`` and ``docs/figures/control-data.json``, and prints the
-Markdown tables pasted into docs/control.md. Every number comes from
-:func:`metriplectic.control.simulate_control` and the linearisation in the same module.
+Markdown tables of docs/control.md. Each table's rows come from one function here
+(``*_rows``, one row by ``*_case``, printed by ``*_line``), shared with docs/tables.py, which
+writes the marked tables into the page, and tests/test_control.py, which recomputes a few rows.
+Every number comes from :func:`metriplectic.control.simulate_control` and the linearisation in
+the same module.
 """
 
 from __future__ import annotations
@@ -165,57 +168,105 @@ def _aligns(g, h, deg=0.5, periods=80):
     return (not r.summary["diverged"]) and Q[-1] < Q[0]
 
 
-def hold():
-    E0 = 0.5 * np.sum(np.asarray(L0) ** 2 / I)
-    R0 = math.sqrt(2 * I[0] * E0)
-    h_star = max_stable_hold(I, G, 0, R0)
-    rows = []
-    for h in (None, 0.1, 0.5, 1.0, 2.0, 3.0, 4.0, 4.5, 5.0, 6.0):
-        s = simulate_control(I, G, L0, hold=h, t_end=3000, n_save=6000).summary
-        E_f = s["energy_final"]
-        rows.append({"hold": h, "time_to_1deg": s["time_to_1deg"],
-                     "energy_drift": s["energy_drift"], "diverged": s["diverged"],
-                     "final_axis": s["final_axis"],
-                     "rho": None if h is None else hold_spectral_radius(I, G, 0, R0, h),
-                     "h_star_final": None if s["diverged"] else max_stable_hold(
-                         I, G, 0, math.sqrt(2 * I[0] * E_f))})
-    # the far start's own limit: bisection on "aligned within 3000 time units"
-    lo, hi = 4.5, 5.0
-    for _ in range(4):
+def _R(L):
+    """|L*| on axis 1 at the energy of the start ``L``: ``sqrt(2 I_1 E0)`` (the servo keeps E)."""
+    return math.sqrt(2 * I[0] * 0.5 * np.sum(np.asarray(L, float) ** 2 / I))
+
+
+HOLDS = (None, 0.1, 0.5, 1.0, 2.0, 3.0, 4.0, 4.5, 5.0, 6.0)
+HOLD_HEADER = ["| hold DT | time to 1 deg | energy drift | spectral radius at E0 | "
+               "linearised largest DT at E_final |",
+               "|---|---|---|---|---|"]
+
+
+def hold_case(h):
+    """One row of the hold table: the servo run from ``L0`` with the torque held for ``h`` (None:
+    continuous), the spectral radius of the linearised one-period map at the start's energy, and
+    the linearised largest stable hold at the run's final energy (none once it diverged)."""
+    R0 = _R(L0)
+    s = simulate_control(I, G, L0, hold=h, t_end=3000, n_save=6000).summary
+    return {"hold": h, "time_to_1deg": s["time_to_1deg"],
+            "energy_drift": s["energy_drift"], "diverged": s["diverged"],
+            "final_axis": s["final_axis"],
+            "rho": None if h is None else hold_spectral_radius(I, G, 0, R0, h),
+            "h_star_final": None if s["diverged"] else max_stable_hold(
+                I, G, 0, math.sqrt(2 * I[0] * s["energy_final"]))}
+
+
+def hold_line(r):
+    tag = "diverged" if r["diverged"] else _f(r["time_to_1deg"])
+    return (f"| {'continuous' if r['hold'] is None else r['hold']} | {tag} | "
+            f"{r['energy_drift']:+.2e} | {_f(r['rho'], '.5f', '-')} | "
+            f"{_f(r['h_star_final'], '.4f', '-')} |")
+
+
+def hold_rows():
+    """Every row of the hold table, in the order of :data:`HOLDS`."""
+    return [hold_case(h) for h in HOLDS]
+
+
+def hold_far_limit(lo=4.5, hi=5.0, steps=4):
+    """The far start's own hold limit: bisection on "aligned within 3000 time units" from
+    ``L0``; returns the bracket ``(lo, hi)``."""
+    for _ in range(steps):
         mid = 0.5 * (lo + hi)
         ok = simulate_control(I, G, L0, hold=mid, t_end=3000, n_save=600).summary["aligned"]
         lo, hi = (mid, hi) if ok else (lo, mid)
-    far = (lo, hi)
-    print(f"\nLinearised largest stable hold at |L*| = {R0:.6g} (the start's energy): "
-          f"{h_star:.4f}; simulated from L0 = {L0}: between {lo:.4f} and {hi:.4f}\n")
-    print("| hold DT | time to 1 deg | energy drift | spectral radius at E0 | "
-          "linearised largest DT at E_final |")
-    print("|---|---|---|---|---|")
-    for r in rows:
-        tag = "diverged" if r["diverged"] else _f(r["time_to_1deg"])
-        print(f"| {'continuous' if r['hold'] is None else r['hold']} | {tag} | "
-              f"{r['energy_drift']:+.2e} | {_f(r['rho'], '.5f', '-')} | "
-              f"{_f(r['h_star_final'], '.4f', '-')} |")
+    return lo, hi
+
+
+HOLD_LIMIT_GAINS = (0.25, 0.5, 1.0, 2.0)
+HOLD_LIMIT_HEADER = ["| gain | predicted largest DT | simulated (bisection, 80 periods from "
+                     "0.5 deg) | pi / nutation frequency |",
+                     "|---|---|---|---|"]
+
+
+def hold_limit_case(g, steps=8):
+    """One row of the hold-limit table, near the axis (0.5 degree from axis 1, ``|L| = 1``): the
+    linearised largest stable hold at gain ``g``, the simulated limit bracketed by ``steps``
+    bisections of ``[0.8, 1.2]`` times it (:func:`_aligns`: the transverse size smaller after 80
+    periods), and the small-gain limit ``pi / nu``."""
+    R = _R(_start(0.5))
+    pred = max_stable_hold(I, g, 0, R)
+    lo, hi = 0.8 * pred, 1.2 * pred
+    assert _aligns(g, lo) and not _aligns(g, hi)
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _aligns(g, mid) else (lo, mid)
+    return {"gain": g, "predicted": pred, "simulated_lo": lo, "simulated_hi": hi,
+            "nutation_half_period": math.pi / abs(
+                linearise(I, 0.0, 0, R)["surface_eigenvalues"][0][1])}
+
+
+def hold_limit_line(r):
+    return (f"| {r['gain']} | {r['predicted']:.4f} | {r['simulated_lo']:.4f} - "
+            f"{r['simulated_hi']:.4f} | {r['nutation_half_period']:.4f} |")
+
+
+def hold_limit_rows():
+    """Every row of the hold-limit table, in the order of :data:`HOLD_LIMIT_GAINS`."""
+    return [hold_limit_case(g) for g in HOLD_LIMIT_GAINS]
+
+
+def hold_sentence(far):
+    """The line above the hold table: the linearised limit at the start's energy and the far
+    start's simulated bracket ``far`` (:func:`hold_far_limit`)."""
+    R0 = _R(L0)
+    return (f"Linearised largest stable hold at |L*| = {R0:.6g} (the start's energy): "
+            f"{max_stable_hold(I, G, 0, R0):.4f}; simulated from L0 = {L0}: between "
+            f"{far[0]:.4f} and {far[1]:.4f}")
+
+
+def hold():
+    R0 = _R(L0)
+    h_star = max_stable_hold(I, G, 0, R0)
+    rows = hold_rows()
+    far = hold_far_limit()
+    print("\n" + hold_sentence(far) + "\n")
+    print("\n".join(HOLD_HEADER + [hold_line(r) for r in rows]))
     # the limit itself, near the axis (0.5 degree), by bisection against the prediction
-    limits = []
-    for g in (0.25, 0.5, 1.0, 2.0):
-        L = _start(0.5)
-        R = math.sqrt(2 * I[0] * 0.5 * np.sum(L**2 / I))
-        pred = max_stable_hold(I, g, 0, R)
-        lo, hi = 0.8 * pred, 1.2 * pred
-        assert _aligns(g, lo) and not _aligns(g, hi)
-        for _ in range(8):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if _aligns(g, mid) else (lo, mid)
-        limits.append({"gain": g, "predicted": pred, "simulated_lo": lo, "simulated_hi": hi,
-                       "nutation_half_period": math.pi / abs(
-                           linearise(I, 0.0, 0, R)["surface_eigenvalues"][0][1])})
-    print("\n| gain | predicted largest DT | simulated (bisection, 80 periods from 0.5 deg) | "
-          "pi / nutation frequency |")
-    print("|---|---|---|---|")
-    for r in limits:
-        print(f"| {r['gain']} | {r['predicted']:.4f} | {r['simulated_lo']:.4f} - "
-              f"{r['simulated_hi']:.4f} | {r['nutation_half_period']:.4f} |")
+    limits = hold_limit_rows()
+    print("\n" + "\n".join(HOLD_LIMIT_HEADER + [hold_limit_line(r) for r in limits]))
     hs = np.linspace(0.05, 25, 300)
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
     for g in (0.1, 0.5, 1.0):
@@ -240,28 +291,48 @@ def hold():
     return {"h_star": h_star, "far_start_limit": far, "rows": rows, "limits": limits}
 
 
-def damper():
+DAMPER_CASES = tuple((g, L) for g in (0.1, 0.5) for L in STARTS)
+DAMPER_HEADER = ["| servo g (damper c) | L(0) | controller | peak torque | time to 1 deg | "
+                 "final axis | final spin rate | E_final/E0 | abs(L)_final/abs(L)_0 |",
+                 "|---|---|---|---|---|---|---|---|---|"]
+
+
+def damper_case(g, L):
+    """The two rows (servo, then damper) of the servo-against-damper table for gain ``g`` and
+    start ``L``: the servo run, then the damper whose ``c`` matches its peak torque
+    (:func:`~metriplectic.control.match_damper`). Returns ``(rows, (servo_run, damper_run))``."""
+    c, s, d = match_damper(I, g, L, t_end=3000, n_save=12000)
     rows = []
-    runs = {}
-    for g in (0.1, 0.5):
-        for L in STARTS:
-            c, s, d = match_damper(I, g, L, t_end=3000, n_save=12000)
-            runs[(g, L)] = (s, d)
-            for name, r in (("servo", s), ("damper", d)):
-                m = r.summary
-                rows.append({"gain": g, "damping": c, "L0": L, "controller": name,
-                             "peak": m["peak_torque"], "time_to_1deg": m["time_to_1deg"],
-                             "final_axis": m["final_axis"],
-                             "final_spin_rate": m["final_spin_rate"],
-                             "E_ratio": m["energy_final"] / m["energy_initial"],
-                             "L_ratio": m["L_norm_final"] / m["L_norm_initial"]})
-    print("\n| servo g (damper c) | L(0) | controller | peak torque | time to 1 deg | "
-          "final axis | final spin rate | E_final/E0 | abs(L)_final/abs(L)_0 |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        print(f"| {r['gain']} ({r['damping']:.4f}) | {r['L0']} | {r['controller']} | "
-              f"{r['peak']:.4g} | {_f(r['time_to_1deg'])} | {r['final_axis']} | "
-              f"{r['final_spin_rate']:.5f} | {r['E_ratio']:.4f} | {r['L_ratio']:.4f} |")
+    for name, r in (("servo", s), ("damper", d)):
+        m = r.summary
+        rows.append({"gain": g, "damping": c, "L0": L, "controller": name,
+                     "peak": m["peak_torque"], "time_to_1deg": m["time_to_1deg"],
+                     "final_axis": m["final_axis"],
+                     "final_spin_rate": m["final_spin_rate"],
+                     "E_ratio": m["energy_final"] / m["energy_initial"],
+                     "L_ratio": m["L_norm_final"] / m["L_norm_initial"]})
+    return rows, (s, d)
+
+
+def damper_line(r):
+    return (f"| {r['gain']} ({r['damping']:.4f}) | {r['L0']} | {r['controller']} | "
+            f"{r['peak']:.4g} | {_f(r['time_to_1deg'])} | {r['final_axis']} | "
+            f"{r['final_spin_rate']:.5f} | {r['E_ratio']:.4f} | {r['L_ratio']:.4f} |")
+
+
+def damper_rows():
+    """Every row of the servo-against-damper table (two per case of :data:`DAMPER_CASES`), and
+    the runs by case: ``(rows, {(g, L): (servo_run, damper_run)})``."""
+    rows, runs = [], {}
+    for g, L in DAMPER_CASES:
+        pair, runs[(g, L)] = damper_case(g, L)
+        rows += pair
+    return rows, runs
+
+
+def damper():
+    rows, runs = damper_rows()
+    print("\n" + "\n".join(DAMPER_HEADER + [damper_line(r) for r in rows]))
     s, d = runs[(G, L0)]
     fig, ax = plt.subplots(1, 3, figsize=(12, 3.5))
     for r, name in ((s, "servo"), (d, "damper")):
@@ -281,25 +352,41 @@ def damper():
     return rows
 
 
+LINEAR_RATE_CASES = tuple((g, deg) for g in (0.05, 0.1, 0.2, 0.5, 1.0)
+                          for deg in (1.5, 5.0, 20.0, 60.0))
+LINEAR_RATE_HEADER = ["| gain | start (deg from axis 1) | rate | time to 1 deg, simulated | "
+                      "linearised | ratio |",
+                      "|---|---|---|---|---|---|"]
+
+
+def linear_rate_case(g, deg):
+    """One row of the predicted-against-simulated table: the servo run at gain ``g`` from
+    ``deg`` degrees from axis 1, its settling time to one degree, and the linearised rate at
+    ``R = sqrt(2 I_1 E0)`` and settling time of the linear flow from the same start (the run
+    lasts 1.3 times the linear time to a tenth of a degree, plus 50)."""
+    L = _start(deg)
+    rate = linearise(I, g, 0, _R(L))["rate"]
+    T = 1.3 * math.log(math.radians(deg) / math.radians(1.0) * 10) / -rate + 50
+    s = simulate_control(I, g, L, t_end=T, n_save=8000).summary
+    return {"gain": g, "start_deg": deg, "rate": rate, "simulated": s["time_to_1deg"],
+            "linear": s["prediction"]["time_to_1deg_linear"]}
+
+
+def linear_rate_line(r):
+    ratio = (r["simulated"] / r["linear"]) if r["simulated"] and r["linear"] else None
+    return (f"| {r['gain']} | {r['start_deg']:g} | {r['rate']:.5f} | {_f(r['simulated'])} | "
+            f"{_f(r['linear'])} | {_f(ratio, '.3f')} |")
+
+
+def linear_rate_rows():
+    """Every row of the predicted-against-simulated table, in the order of
+    :data:`LINEAR_RATE_CASES`."""
+    return [linear_rate_case(g, deg) for g, deg in LINEAR_RATE_CASES]
+
+
 def prediction():
-    rows = []
-    for g in (0.05, 0.1, 0.2, 0.5, 1.0):
-        for deg in (1.5, 5.0, 20.0, 60.0):
-            L = _start(deg)
-            R = math.sqrt(2 * I[0] * 0.5 * np.sum(L**2 / I))
-            rate = linearise(I, g, 0, R)["rate"]
-            T = 1.3 * math.log(math.radians(deg) / math.radians(1.0) * 10) / -rate + 50
-            s = simulate_control(I, g, L, t_end=T, n_save=8000).summary
-            rows.append({"gain": g, "start_deg": deg, "rate": rate,
-                         "simulated": s["time_to_1deg"],
-                         "linear": s["prediction"]["time_to_1deg_linear"]})
-    print("\n| gain | start (deg from axis 1) | rate | time to 1 deg, simulated | linearised | "
-          "ratio |")
-    print("|---|---|---|---|---|---|")
-    for r in rows:
-        ratio = (r["simulated"] / r["linear"]) if r["simulated"] and r["linear"] else None
-        print(f"| {r['gain']} | {r['start_deg']:g} | {r['rate']:.5f} | {_f(r['simulated'])} | "
-              f"{_f(r['linear'])} | {_f(ratio, '.3f')} |")
+    rows = linear_rate_rows()
+    print("\n" + "\n".join(LINEAR_RATE_HEADER + [linear_rate_line(r) for r in rows]))
     fig, ax = plt.subplots(figsize=(5, 4))
     for deg, m in zip((1.5, 5.0, 20.0, 60.0), "os^v"):
         sel = [r for r in rows if r["start_deg"] == deg]
@@ -315,23 +402,40 @@ def prediction():
     return rows
 
 
+NOISES = (0.0, 0.001, 0.003, 0.01, 0.03, 0.1)
+NOISE_HEADER = ["| noise sigma | time to 1 deg | RMS angle over the last 120 (deg) | "
+                "linearised RMS (deg) | energy drift |",
+                "|---|---|---|---|---|"]
+
+
+def noise_case(sigma, seed=1):
+    """One row of the noise table: the held servo (``g = 0.5``, ``DT = 0.5``, ``t_end = 600``)
+    from ``L0`` measuring ``L + sigma xi`` with the draws of ``default_rng(seed)`` (seeded:
+    reproducible), the RMS angle over the saved samples of the last 120 time units, and the
+    linearised stationary RMS angle at the final energy."""
+    s = simulate_control(I, 0.5, L0, hold=0.5, noise=sigma, seed=seed, t_end=600,
+                         n_save=1200)
+    a = np.degrees(s.angle[-240:])
+    return {"noise": sigma, "time_to_1deg": s.summary["time_to_1deg"],
+            "final_angle_rms_deg": float(np.sqrt(np.mean(a**2))),
+            "predicted_rms_deg": s.summary["prediction"].get("noise_rms_angle_deg"),
+            "energy_drift": s.summary["energy_drift"]}
+
+
+def noise_line(r):
+    return (f"| {r['noise']:g} | {_f(r['time_to_1deg'])} | {r['final_angle_rms_deg']:.3g} | "
+            f"{'-' if r['noise'] == 0 else _f(r['predicted_rms_deg'], '.3g')} | "
+            f"{r['energy_drift']:+.2e} |")
+
+
+def noise_rows():
+    """Every row of the noise table, in the order of :data:`NOISES`."""
+    return [noise_case(sigma) for sigma in NOISES]
+
+
 def noise():
-    rows = []
-    for sigma in (0.0, 0.001, 0.003, 0.01, 0.03, 0.1):
-        s = simulate_control(I, 0.5, L0, hold=0.5, noise=sigma, seed=1, t_end=600,
-                             n_save=1200)
-        a = np.degrees(s.angle[-240:])
-        rows.append({"noise": sigma, "time_to_1deg": s.summary["time_to_1deg"],
-                     "final_angle_rms_deg": float(np.sqrt(np.mean(a**2))),
-                     "predicted_rms_deg": s.summary["prediction"].get("noise_rms_angle_deg"),
-                     "energy_drift": s.summary["energy_drift"]})
-    print("\n| noise sigma | time to 1 deg | RMS angle over the last 120 (deg) | linearised RMS "
-          "(deg) | energy drift |")
-    print("|---|---|---|---|---|")
-    for r in rows:
-        print(f"| {r['noise']:g} | {_f(r['time_to_1deg'])} | {r['final_angle_rms_deg']:.3g} | "
-              f"{'-' if r['noise'] == 0 else _f(r['predicted_rms_deg'], '.3g')} | "
-              f"{r['energy_drift']:+.2e} |")
+    rows = noise_rows()
+    print("\n" + "\n".join(NOISE_HEADER + [noise_line(r) for r in rows]))
     return rows
 
 

@@ -186,6 +186,109 @@ def _cycle_exponents() -> list[str]:
     return [line for line in out.getvalue().splitlines() if line.startswith("|")]
 
 
+def _rigid_body_equilibria() -> list[str]:
+    """The kind and the two energy-surface eigenvalues of the equilibrium ``L = +e_i`` on each
+    axis of the rigid body with inertia (10, 5, 1), ``|L| = 1``, at the gains 0, +0.1 and -0.1
+    (``metriplectic equilibria rigid-body --inertia 10 5 1 --gain G --L-norm 1``; an attracting
+    axis in bold): a complex pair ``a +- bi`` (a centre ``+-bi``), a real pair ``+-x`` or two
+    real eigenvalues, smaller first."""
+    from metriplectic.equilibria import rigid_body_equilibria
+
+    inertia, gains = (10.0, 5.0, 1.0), (0.0, 0.1, -0.1)
+    found = {g: {e["axis"]: e for e in rigid_body_equilibria(inertia, g, 1.0) if sum(e["L"]) > 0}
+             for g in gains}
+
+    def spectrum(values: list[list[float]]) -> str:
+        tiny = 1e-12 * max(abs(x) for v in values for x in v)
+        re, im = [v[0] for v in values], max(abs(v[1]) for v in values)
+        if im > tiny:
+            return f"+-{im:.4g}i" if abs(re[0]) <= tiny else f"{re[0]:+.3f} +- {im:.4g}i"
+        re = sorted(re, key=abs)
+        if abs(re[0] + re[1]) <= tiny:
+            return f"+-{abs(re[0]):.4g}"
+        return ", ".join(f"{x:+.3f}" for x in re)
+
+    rows = []
+    for axis, size in zip((1, 2, 3), ("largest", "intermediate", "smallest")):
+        row = [f"{axis} ({inertia[axis - 1]:g}, {size})"]
+        for g in gains:
+            e = found[g][axis]
+            kind = f"**{e['kind']}**" if e["kind"] == "attracting" else e["kind"]
+            row.append(f"{kind}, `{spectrum(e['surface_eigenvalues'])}`")
+        rows.append(row)
+    return _table(["axis (I)", *(f"gain {g:+g}" if g else "gain 0 (free body)" for g in gains)],
+                  rows)
+
+
+# ----------------------------------------------------------------------------- the Euler angles
+EULER_INERTIA = (10.0, 5.0, 1.0)
+#: The options of every Euler-angle run below: dopri8 at tolerances 1e-12, the gimbal-lock guard
+#: off (``gimbal_tol=1e-12``), 600 saved intervals. The energy runs of the derived system use the
+#: near misses' options, so that the two tables share one compiled program.
+EULER_RUN = {"rtol": 1e-12, "atol": 1e-12, "gimbal_tol": 1e-12, "n_save": 600}
+#: The closest approaches ``eps`` of the near-miss table (the 1e-8 run takes 1e5 solver steps).
+GIMBAL_EPS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
+
+
+def _short_e(x: float) -> str:
+    return _e(x).replace("e-0", "e-")
+
+
+def _euler_eq20_energy() -> list[str]:
+    """The energy ``H`` at t = 0, 5, ..., 20 of the Euler-angle servo-motor (inertia (10, 5, 1),
+    gain 0.1) from ``chi0 = (1.2, 0.3, -0.4)``, ``L0 = (0.1, 1, 0.1)``, with the derived servo
+    term ``D^T tau`` (``rigid_body_euler``) and with the paper's printed eq. (20)
+    (``paper_eq20_system``); :data:`EULER_RUN` (docs/euler-angles.md section 2)."""
+    from metriplectic.zoo import rigid_body_euler as rbe
+
+    system, z0 = rbe.make_euler(EULER_INERTIA, 0.1, (0.1, 1.0, 0.1), (1.2, 0.3, -0.4))
+    times = (0.0, 5.0, 10.0, 15.0, 20.0)
+    rows = []
+    for label, s in (("H, derived `D^T tau`", system),
+                     ("H, printed (20)", rbe.paper_eq20_system(EULER_INERTIA, 0.1))):
+        traj = rbe.integrate_euler(s, z0, times[-1], **EULER_RUN)
+        at = [int(np.argmin(np.abs(traj.t - t))) for t in times]
+        assert np.allclose(traj.t[at], times, rtol=0, atol=1e-9), traj.t[at]
+        rows.append([label, *(f"{traj.energy[i]:.4f}" for i in at)])
+    return _table(["t", *(f"{t:g}" for t in times)], rows)
+
+
+def _tilted_spin_chi0(eps: float) -> np.ndarray:
+    """ZXZ Euler angles ``(theta, phi, psi)`` of ``R = R_y(-eps) R_x(1)``: the body 1-axis along
+    space X tilted by ``eps``, so that steady spin about it takes the body 3-axis ``eps`` from
+    space Z."""
+    c, s = np.cos(eps), np.sin(eps)
+    Ry = np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
+    c, s = np.cos(1.0), np.sin(1.0)
+    Rx = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    R = Ry @ Rx
+    return np.array([np.arccos(np.clip(R[2, 2], -1.0, 1.0)), np.arctan2(R[0, 2], -R[1, 2]),
+                     np.arctan2(R[2, 0], R[2, 1])])
+
+
+def _euler_gimbal_near_miss(eps_values: tuple[float, ...] = GIMBAL_EPS) -> list[str | None]:
+    """Near misses of the Euler-angle chart's singular set (docs/euler-angles.md section 4): the
+    steady rotation ``L0 = (1, 0, 0)`` (gain 0.1, inertia (10, 5, 1)) with the spin axis tilted
+    by ``eps`` (:func:`_tilted_spin_chi0`), 40 time units, :data:`EULER_RUN`; the worst
+    ``|L - L0|`` of the mapped ``L`` over the saved states and the solver steps (accepted and
+    rejected). Rows of the ``eps`` of :data:`GIMBAL_EPS` not in ``eps_values`` are ``None``
+    (not computed)."""
+    from metriplectic.zoo import rigid_body_euler as rbe
+
+    L0 = np.array([1.0, 0.0, 0.0])
+    lines: list[str | None] = _table(["closest approach `eps`", "max error of the mapped `L`",
+                                      "solver steps"], [])
+    for eps in GIMBAL_EPS:
+        if eps not in eps_values:
+            lines.append(None)
+            continue
+        system, z0 = rbe.make_euler(EULER_INERTIA, 0.1, L0, _tilted_spin_chi0(eps))
+        traj = rbe.integrate_euler(system, z0, 40.0, **EULER_RUN)
+        err = float(np.abs(traj.extras["L"] - L0).max())
+        lines.append(f"| 1e-{round(-np.log10(eps))} | {_short_e(err)} | {traj.stats['steps']} |")
+    return lines
+
+
 # ----------------------------------------------------------------------------- the checks
 def _checks_dense() -> list[str]:
     return _load(ROOT / "tests" / "test_checks.py", "_docs_test_checks").residual_table() \
@@ -212,6 +315,31 @@ def _control_torque_limit() -> list[str]:
     return c.TORQUE_HEADER + [c.torque_limit_line(r) for r in c.torque_limit_rows()]
 
 
+def _control_hold() -> list[str]:
+    c = _control()
+    return c.HOLD_HEADER + [c.hold_line(r) for r in c.hold_rows()]
+
+
+def _control_hold_limit() -> list[str]:
+    c = _control()
+    return c.HOLD_LIMIT_HEADER + [c.hold_limit_line(r) for r in c.hold_limit_rows()]
+
+
+def _control_noise() -> list[str]:
+    c = _control()
+    return c.NOISE_HEADER + [c.noise_line(r) for r in c.noise_rows()]
+
+
+def _control_damper() -> list[str]:
+    c = _control()
+    return c.DAMPER_HEADER + [c.damper_line(r) for r in c.damper_rows()[0]]
+
+
+def _control_linear_rate() -> list[str]:
+    c = _control()
+    return c.LINEAR_RATE_HEADER + [c.linear_rate_line(r) for r in c.linear_rate_rows()]
+
+
 TABLES: dict[str, Callable[[], list[str]]] = {
     "friction-oscillator": lambda: _friction("friction-oscillator"),
     "friction-pendulum": lambda: _friction("friction-pendulum"),
@@ -220,21 +348,38 @@ TABLES: dict[str, Callable[[], list[str]]] = {
     "conduction-chain": lambda: _conduction("conduction-chain"),
     "thermoelastic-pendulum": _thermoelastic,
     "rigid-body-reproduction": _rigid_body_reproduction,
+    "rigid-body-equilibria": _rigid_body_equilibria,
     "cycle-exponents": _cycle_exponents,
+    "euler-eq20-energy": _euler_eq20_energy,
+    "euler-gimbal-near-miss": _euler_gimbal_near_miss,
     "checks-dense": _checks_dense,
     "checks-probe": _checks_probe,
     "control-inertia-error": _control_inertia_error,
     "control-torque-limit": _control_torque_limit,
+    "control-hold": _control_hold,
+    "control-hold-limit": _control_hold_limit,
+    "control-noise": _control_noise,
+    "control-damper": _control_damper,
+    "control-linear-rate": _control_linear_rate,
 }
 
 
 #: Tables compared by the test file that computes the same results for its own assertions (it
 #: reuses them instead of computing them twice); tests/test_docs_tables.py compares the others.
-#: The control tables take a minute to compute whole; tests/test_control.py recomputes some of
-#: their rows (a ``None`` row of a fresh table is not compared).
+#: The control tables take minutes to compute whole; tests/test_control.py recomputes some of
+#: their rows (a ``None`` row of a fresh table is not compared). tests/test_euler.py compares the
+#: two Euler-angle tables in one test (their derived-system runs share one compiled program),
+#: without the 1e-8 near miss.
 COMPARED_IN: dict[str, str] = {"checks-probe": "tests/test_probes.py",
+                               "euler-eq20-energy": "tests/test_euler.py",
+                               "euler-gimbal-near-miss": "tests/test_euler.py",
                                "control-inertia-error": "tests/test_control.py",
-                               "control-torque-limit": "tests/test_control.py"}
+                               "control-torque-limit": "tests/test_control.py",
+                               "control-hold": "tests/test_control.py",
+                               "control-hold-limit": "tests/test_control.py",
+                               "control-noise": "tests/test_control.py",
+                               "control-damper": "tests/test_control.py",
+                               "control-linear-rate": "tests/test_control.py"}
 
 
 # ----------------------------------------------------------------------------- pages

@@ -369,3 +369,47 @@ def test_docs_control_tables_rows_are_this_computation():
     stale = lines[:row] + [lines[row].replace("| 938.6 |", "| 900.0 |")] + lines[row + 1:]
     assert stale != lines and tables.compare(stale, fresh)
 
+
+def test_docs_control_hold_noise_damper_rate_tables_rows_are_this_computation():
+    """Rows of docs/control.md's hold, hold-limit, noise, damper and linear-rate tables,
+    recomputed (the whole tables take about 80 s: ``python docs/tables.py control-hold
+    control-hold-limit control-noise control-damper control-linear-rate``); a ``None`` row is
+    not recomputed. The stale-cell control of the comparison is the test above."""
+    tables = docs_tables()
+    c = tables._control()
+
+    def fresh(header, cases, picked, line):
+        out = header + [None] * len(cases)
+        for case, row in picked:
+            out[len(header) + cases.index(case)] = line(row)
+        return out
+
+    problems = []
+    # zero-order hold: the run that diverges (cheap: it stops at 10 |L0|); the sentence above
+    # the table gives the linearised limit at the start's energy
+    problems += tables.check("control-hold", fresh(
+        c.HOLD_HEADER, list(c.HOLDS), [(5.0, c.hold_case(5.0))], c.hold_line))
+    page, _ = tables.printed("control-hold")
+    head = c.hold_sentence((0.0, 0.0)).split("; simulated")[0]
+    assert head in page.read_text(), head
+    # the near-axis hold limit at the largest gain (ten 80-period runs of the bisection)
+    problems += tables.check("control-hold-limit", fresh(
+        c.HOLD_LIMIT_HEADER, list(c.HOLD_LIMIT_GAINS), [(2.0, c.hold_limit_case(2.0))],
+        c.hold_limit_line))
+    # measurement noise, seeded: the level where it starts to delay the alignment
+    problems += tables.check("control-noise", fresh(
+        c.NOISE_HEADER, list(c.NOISES), [(0.01, c.noise_case(0.01))], c.noise_line))
+    # servo against damper at equal peak torque: the paper's start at g = 0.5 (two rows)
+    case = (0.5, c.L0)
+    rows, _ = c.damper_case(*case)
+    damper = c.DAMPER_HEADER + [None] * (2 * len(c.DAMPER_CASES))
+    i = 2 + 2 * c.DAMPER_CASES.index(case)
+    damper[i:i + 2] = [c.damper_line(r) for r in rows]
+    problems += tables.check("control-damper", damper)
+    # predicted against simulated time to 1 degree: near (1.5 deg) and far (60 deg), g = 1
+    problems += tables.check("control-linear-rate", fresh(
+        c.LINEAR_RATE_HEADER, list(c.LINEAR_RATE_CASES),
+        [(case, c.linear_rate_case(*case)) for case in ((1.0, 1.5), (1.0, 60.0))],
+        c.linear_rate_line))
+    assert not problems, "\n".join(problems)
+

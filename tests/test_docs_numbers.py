@@ -1,12 +1,12 @@
-"""Numbers printed in docs/ agree with a fresh computation (so the docs cannot go stale).
+"""Numbers printed in docs/ agree with what they must be (so the docs cannot go stale).
 
-Each test parses a table of a docs page and recomputes every entry with the library, comparing
-to the number of digits printed.
+A test here parses a table of a docs page and checks its entries against a law they obey,
+comparing to the number of digits printed. Tables recomputed whole are marked tables of
+docs/tables.py, compared by tests/test_docs_tables.py (the rigid body's equilibria among them).
 """
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
@@ -34,49 +34,6 @@ def _decimals(text: str) -> int:
 def _agrees(printed: str, value: float) -> bool:
     """``value`` rounds to ``printed`` (half a unit of the last printed digit, plus slack)."""
     return abs(float(printed) - value) <= 0.5001 * 10.0 ** (-_decimals(printed))
-
-
-def _cell_matches(cell: str, surface: list[list[float]]) -> bool:
-    """A cell such as ``attracting, `-0.005 +- 0.3i``` against computed eigenvalues."""
-    (spec,) = re.findall(r"`([^`]*)`", cell)
-    re_parts = sorted(v[0] for v in surface)
-    im_abs = sorted(abs(v[1]) for v in surface)
-    m = re.fullmatch(r"([+-]?[\d.]+) \+- ([\d.]+)i", spec)
-    if m:  # a complex pair a +- bi
-        return all(_agrees(m.group(1), r) for r in re_parts) and all(
-            _agrees(m.group(2), b) for b in im_abs)
-    m = re.fullmatch(r"\+-([\d.]+)i", spec)
-    if m:  # a centre +- bi
-        return all(abs(r) < 1e-12 for r in re_parts) and all(_agrees(m.group(1), b)
-                                                            for b in im_abs)
-    m = re.fullmatch(r"\+-([\d.]+)", spec)
-    if m:  # a real pair +- x
-        return _agrees("-" + m.group(1), re_parts[0]) and _agrees(m.group(1), re_parts[1])
-    parts = [p.strip() for p in spec.split(",")]
-    return all(abs(v[1]) < 1e-12 for v in surface) and all(
-        any(_agrees(p, r) for r in re_parts) for p in parts)
-
-
-def test_rigid_body_equilibria_table():
-    from metriplectic.equilibria import rigid_body_equilibria
-
-    rows = _table(DOCS / "rigid-body.md", "| axis (I) |")
-    gains = (0.0, 0.1, -0.1)
-    computed = {g: {e["axis"]: e for e in rigid_body_equilibria((10, 5, 1), g, 1.0)}
-                for g in gains}
-    assert len(rows) == 3
-    for row in rows:
-        axis = int(row[0].split()[0])
-        for cell, gain in zip(row[1:], gains):
-            e = computed[gain][axis]
-            kind = cell.split(",")[0].strip("* ")
-            assert kind == e["kind"], (axis, gain, cell, e["kind"])
-            assert _cell_matches(cell, e["surface_eigenvalues"]), (axis, gain, cell, e)
-
-
-def test_negative_control_a_wrong_printed_eigenvalue_is_caught():
-    assert not _cell_matches("attracting, `-0.006 +- 0.3i`", [[-0.005, 0.29997], [-0.005, -0.3]])
-    assert _cell_matches("attracting, `-0.005 +- 0.3i`", [[-0.005, 0.29997], [-0.005, -0.3]])
 
 
 def test_rigid_body_reproduction_predictions_and_axes():

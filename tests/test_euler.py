@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import docs_tables
 
 from metriplectic import cli
 from metriplectic.checks import check_structure
@@ -277,6 +278,28 @@ def test_gimbal_lock_near_miss_threshold():
         else:
             traj = rbe.integrate_euler(system, z0, 40.0, n_save=600)
             assert float(np.max(np.abs(traj.extras["L"] - np.array(L0)))) < 1e-9
+
+
+def test_docs_euler_tables_rows_are_this_computation():
+    """docs/euler-angles.md's energy table of the printed eq. (20) and its near-miss table,
+    recomputed by docs/tables.py (its derived-system runs share one compiled program); the
+    1e-8 near miss (1e5 solver steps) is left to ``python docs/tables.py
+    euler-gimbal-near-miss``, a ``None`` row is not compared."""
+    tables = docs_tables()
+    assert tables.EULER_INERTIA == INERTIA
+    fresh = tables._euler_gimbal_near_miss(tables.GIMBAL_EPS[:-1])
+    assert fresh[-1] is None and None not in fresh[:-1]
+    problems = tables.check("euler-gimbal-near-miss", fresh)
+    energy = tables._euler_eq20_energy()
+    problems += tables.check("euler-eq20-energy", energy)
+    assert not problems, "\n".join(problems)
+    # the comparison bites: the recomputed rows against a stale copy of the page's table
+    _, lines = tables.printed("euler-eq20-energy")
+    stale = [line.replace("| 0.5437 |", "| 0.5438 |") for line in lines]
+    assert stale != lines and tables.compare(stale, energy)
+    # and the table's start is the test's near miss above
+    np.testing.assert_allclose(tables._tilted_spin_chi0(1e-5),
+                               _euler_zxz(_rot(1, -1e-5) @ _rot(0, 1.0)), rtol=0, atol=1e-15)
 
 
 def test_discrete_gradient_runs_split_with_the_chart_guard():

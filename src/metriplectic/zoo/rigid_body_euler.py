@@ -108,8 +108,8 @@ EULER_NAMES = ("chi1", "chi2", "chi3", "p1", "p2", "p3")
 #: Integration stops when :math:`\chi_1` comes within :math:`\arcsin` of this of a multiple of
 #: :math:`\pi` (or crosses one). Rationale (measured in ``docs/euler-angles.md``): the map
 #: :math:`L = D^{-\top}p` amplifies errors by about :math:`1/|\sin\chi_1|`; for near misses at
-#: the default tolerances 1e-12 the mapped :math:`L` is accurate to 1e-10 at closest approach
-#: 1e-5, 1.7e-9 at 1e-6, 7.5e-8 at 1e-7 and 1.5e-5 at 1e-8, with ten times more steps per
+#: tolerances 1e-12 the mapped :math:`L` is accurate to 1e-10 at closest approach
+#: 1e-5, 1.7e-9 at 1e-6, 1.7e-7 at 1e-7 and 1.5e-5 at 1e-8, with ten times more steps per
 #: decade; below 1e-6 the chart no longer gives the 1e-8 accuracy the library promises.
 #: Change with ``integrate_euler(gimbal_tol=...)``.
 GIMBAL_LOCK_TOL = 1e-6
