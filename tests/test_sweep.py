@@ -41,6 +41,24 @@ def test_ensemble_takes_scipys_steps_lane_by_lane():
         np.testing.assert_allclose(out["z_final"][i], ref.y[:, -1], rtol=0, atol=1e-12)
 
 
+def test_threads_split_the_starts_without_changing_their_steps():
+    """Chunks of starts run from several threads (one compiled program): each start takes the
+    steps it takes alone and ends at the same state to round-off; bad counts are refused."""
+    system = rigid_body(INERTIA, 0.1)
+    starts = np.random.default_rng(4).normal(size=(7, 3))
+    t_end = np.linspace(5.0, 20.0, 7)  # one end time per start, kept with it in its chunk
+    one = mp.integrate_ensemble(system, starts, t_end, threads=1)
+    three = mp.integrate_ensemble(system, starts, t_end, threads=3)  # 3 + 3 + 1 (padded)
+    for k in ("steps", "rejected", "evaluations", "status", "t_final"):
+        np.testing.assert_array_equal(three[k], one[k])
+    np.testing.assert_allclose(three["z_final"], one["z_final"], rtol=0, atol=1e-12)
+    # the control: chunks that lost their order would not pass
+    assert not np.array_equal(one["t_final"], one["t_final"][::-1])
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="threads: expected a positive integer"):
+            mp.integrate_ensemble(system, starts, 1.0, threads=bad)
+
+
 def test_refilled_slots_give_each_start_the_same_steps():
     system = rigid_body(INERTIA, 0.1)
     grid = jnp.full((len(STARTS), 1), 20.0)

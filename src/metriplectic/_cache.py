@@ -515,6 +515,17 @@ def call_on_system(name: str, fn: Callable[..., tuple], system: Any, *arrays: An
     The system's arrays (parameters, zeta) are inputs of the program, its functions are baked in
     and keyed by :func:`identity`, so one stored program serves every parameter value.
     """
+    import jax.numpy as jnp
+
+    program, system_args = program_on_system(name, fn, system, *arrays, key=key)
+    return program(*system_args, *(jnp.asarray(a) for a in arrays))
+
+
+def program_on_system(name: str, fn: Callable[..., tuple], system: Any, *arrays: Any,
+                      key: Any = None) -> tuple[Callable[..., tuple], tuple]:
+    """The program of :func:`call_on_system` (``arrays`` give its shapes) and the system's
+    arrays it takes first: ``program(*system_args, *arrays)``, for calls on several batches
+    of one shape (from several threads, say) without looking the program up each time."""
     import equinox as eqx
     import jax
     import jax.numpy as jnp
@@ -532,4 +543,4 @@ def call_on_system(name: str, fn: Callable[..., tuple], system: Any, *arrays: An
         return program
 
     full_key = {"system": identity(static), "fn": identity(fn), "key": key}
-    return compiled(name, build, args, full_key)(*args)
+    return compiled(name, build, args, full_key), args[:n]

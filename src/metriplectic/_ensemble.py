@@ -38,6 +38,7 @@ idles (its updates are masked) until the last lane finishes.
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -49,8 +50,8 @@ from ._jax import enable_x64
 
 enable_x64()
 
-__all__ = ["STATUS", "default_slots", "dop853_tableau", "integrate_ensemble", "solve_ensemble",
-           "system_field"]
+__all__ = ["STATUS", "default_slots", "default_threads", "dop853_tableau", "integrate_ensemble",
+           "solve_ensemble", "system_field"]
 
 #: Lane status codes.
 STATUS = {0: "reached t_end", 1: "stopped by the condition", 2: "max_steps reached",
@@ -97,8 +98,34 @@ def _scipy_dop853_coefficients() -> Any:
     return module
 
 
+def _sumsq(x: jax.Array) -> jax.Array:
+    """Sum of squares over the components (axis 0): for a few components, additions in order,
+    which XLA fuses with their neighbours (a reduction is a kernel of its own on CPU)."""
+    if x.shape[0] > 16:
+        return jnp.sum(x * x, axis=0)
+    acc = x[0] * x[0]
+    for i in range(1, x.shape[0]):
+        acc = acc + x[i] * x[i]
+    return acc
+
+
 def _rms(x: jax.Array) -> jax.Array:
     return jnp.sqrt(jnp.mean(x * x, axis=0))
+
+
+def _prefix_count(mask: jax.Array) -> jax.Array:
+    """Inclusive prefix count of a boolean ``(S,)`` vector (``cumsum``), exact.
+
+    As two small triangular products on an ``(m, m)`` blocking, ``m = ceil(sqrt(S))``: XLA's
+    CPU lowering of ``cumsum`` is a chain of reduce-windows that cost more to compile than the
+    rest of the loop's bookkeeping together, and the products cost about ``2 S^1.5`` flops.
+    """
+    S = mask.shape[0]
+    m = max(1, math.isqrt(S - 1) + 1)
+    x = jnp.pad(mask.astype(jnp.float64), (0, m * m - S)).reshape(m, m)
+    within = x @ jnp.asarray(np.triu(np.ones((m, m))))          # prefix inside each row
+    before = within[:, -1] @ jnp.asarray(np.triu(np.ones((m, m)), 1))  # rows before
+    return (within + before[:, None]).reshape(-1)[:S].astype(jnp.int32)
 
 
 def _initial_step(field: Callable, z0: jax.Array, f0: jax.Array, t_end: jax.Array,
@@ -114,6 +141,11 @@ def _initial_step(field: Callable, z0: jax.Array, f0: jax.Array, t_end: jax.Arra
     h1 = jnp.where((d1 <= 1e-15) & (d2 <= 1e-15), jnp.maximum(1e-6, h0 * 1e-3),
                    (0.01 / jnp.where(dmax > 0, dmax, 1.0)) ** (1.0 / 8.0))
     return jnp.minimum(jnp.minimum(100 * h0, h1), t_end)
+
+
+#: Rows of the per-lane state: every per-lane scalar in one ``(8, S)`` float array, so that
+#: their updates are one elementwise kernel (integers are exact in float64).
+_T, _H, _IDX, _K, _STEPS, _REJECTED, _AFTER_REJECT, _ACTIVE = range(8)
 
 
 def solve_ensemble(
@@ -161,6 +193,11 @@ def solve_ensemble(
     ``(n, B)``, ``steps``, ``accepted``, ``rejected``, ``status`` (see :data:`STATUS`),
     ``evaluations`` (of the field, per start), ``monitor`` (lane axis ``B``) and
     ``iterations`` (of the loop).
+
+    The loop's per-lane scalars are rows of one array, the queue's ranks a product
+    (:func:`_prefix_count`), the component sums additions in order (:func:`_sumsq`): XLA's CPU
+    backend compiles every kernel of the program separately, at some 20 ms each, and these
+    choices remove about a fifth of them (a cold call is mostly compilation).
     """
     tab = dop853_tableau() if tableau is None else tableau
     A, Bw, E3, E5 = tab["A"], tab["B"], tab["E3"], tab["E5"]
@@ -175,39 +212,44 @@ def solve_ensemble(
     S = n_starts if slots is None else max(1, min(int(slots), n_starts))
     K = t_grid.shape[1]
     dtype = z0.dtype
-    t_end_all = t_grid[:, -1]
     f0_all = field(z0)
-    h0_all = _initial_step(field, z0, f0_all, t_end_all, rtol, atol)
+    h0_all = _initial_step(field, z0, f0_all, t_grid[:, -1], rtol, atol)
+    # what a slot takes from the queue, in one array: z0, f0 and h0 of each start
+    queue = jnp.concatenate([z0, f0_all, h0_all[None]], axis=0)
     mon_all = None if monitor_init is None else monitor_init(z0)
 
-    def lanes_of(tree: Any, idx: jax.Array) -> Any:
+    def lanes_of(tree: Any, idx: Any) -> Any:
         return jax.tree_util.tree_map(lambda a: a[..., idx], tree)
 
-    izeros = jnp.zeros(S, dtype=jnp.int32)
-    first = jnp.arange(S)
-    out_init = {
-        "zs": jnp.full((n_starts, K, n), jnp.nan, dtype=dtype),
-        "t": jnp.zeros(n_starts, dtype), "z": jnp.full((n, n_starts), jnp.nan, dtype),
-        "steps": jnp.zeros(n_starts, jnp.int32), "rejected": jnp.zeros(n_starts, jnp.int32),
-        "status": jnp.full(n_starts, -1, jnp.int32), "monitor": mon_all,
-    }
+    lanes0 = jnp.zeros((8, S), dtype).at[_H].set(h0_all[:S]).at[_ACTIVE].set(1.0)
+    lanes0 = lanes0.at[_IDX].set(jnp.arange(S, dtype=dtype))
     init = {
-        "idx": first, "t": jnp.zeros(S, dtype), "z": z0[:, first], "f": f0_all[:, first],
-        "h": h0_all[first], "after_reject": jnp.zeros(S, bool), "k": izeros,
-        "active": jnp.ones(S, bool), "steps": izeros, "rejected": izeros,
-        "monitor": None if mon_all is None else lanes_of(mon_all, first),
-        "next": jnp.asarray(S, jnp.int32), "iteration": jnp.asarray(0, jnp.int32),
-        "out": out_init,
+        "zf": queue[:2 * n, :S], "lanes": lanes0,
+        "n_active": jnp.asarray(S, dtype), "next": jnp.asarray(S, jnp.int32),
+        "iteration": jnp.asarray(0, jnp.int32),
+        # results of each start: t, z (n rows), steps, rejected, status
+        "results": jnp.concatenate([jnp.zeros((1, n_starts), dtype),
+                                    jnp.full((n, n_starts), jnp.nan, dtype),
+                                    jnp.zeros((2, n_starts), dtype),
+                                    jnp.full((1, n_starts), -1.0, dtype)]),
+        # K = 1: the saved state is the final one, no second scatter
+        "zs": jnp.full((n_starts, K, n), jnp.nan, dtype) if K > 1 else None,
+        "monitor": None if mon_all is None else lanes_of(mon_all, slice(0, S)),
+        "monitor_out": mon_all,
     }
+    lane_ones = jnp.ones(S, dtype)
 
     def cond(c: dict[str, Any]) -> jax.Array:
-        return jnp.any(c["active"])
+        return c["n_active"] > 0
 
     def body(c: dict[str, Any]) -> dict[str, Any]:
-        idx, t, z, f, h_abs, active = c["idx"], c["t"], c["z"], c["f"], c["h"], c["active"]
-        target = t_grid[idx, jnp.minimum(c["k"], K - 1)]
+        lanes, z, f = c["lanes"], c["zf"][:n], c["zf"][n:]
+        t, k = lanes[_T], lanes[_K]
+        active = lanes[_ACTIVE] > 0
+        idx = lanes[_IDX].astype(jnp.int32)
+        target = t_grid[idx, jnp.minimum(k.astype(jnp.int32), K - 1)]
         min_step = 10 * jnp.abs(jnp.nextafter(t, jnp.inf) - t)
-        h_abs = jnp.maximum(h_abs, min_step)
+        h_abs = jnp.maximum(lanes[_H], min_step)
         hit = t + h_abs >= target
         h = jnp.where(hit, target - t, h_abs)
         # The stages as a loop, not unrolled: one field evaluation in the program instead of 13
@@ -223,9 +265,8 @@ def solve_ensemble(
         ks, z_new = jax.lax.fori_loop(1, n_stages + 1, stage, (ks, z))
         f_new = ks[n_stages]
         scale = atol + jnp.maximum(jnp.abs(z), jnp.abs(z_new)) * rtol
-        e5 = jnp.tensordot(e5_row, ks, axes=1) / scale
-        e3 = jnp.tensordot(e3_row, ks, axes=1) / scale
-        e5_2, e3_2 = jnp.sum(e5 * e5, axis=0), jnp.sum(e3 * e3, axis=0)
+        e5_2 = _sumsq(jnp.tensordot(e5_row, ks, axes=1) / scale)
+        e3_2 = _sumsq(jnp.tensordot(e3_row, ks, axes=1) / scale)
         denom = e5_2 + 0.01 * e3_2
         err = jnp.where(denom > 0, h * e5_2 / jnp.sqrt(jnp.where(denom > 0, denom, 1.0) * n),
                         0.0)
@@ -235,25 +276,22 @@ def solve_ensemble(
         accept = active & (err < 1.0)
         reject = active & ~accept
         grow = jnp.minimum(MAX_FACTOR, power)
-        grow = jnp.where(c["after_reject"], jnp.minimum(1.0, grow), grow)
+        grow = jnp.where(lanes[_AFTER_REJECT] > 0, jnp.minimum(1.0, grow), grow)
         shrink = jnp.maximum(MIN_FACTOR, power)
-        h_next = jnp.where(accept, h * grow, jnp.where(reject, h * shrink, c["h"]))
+        h_next = jnp.where(accept, h * grow, jnp.where(reject, h * shrink, lanes[_H]))
         t_new = jnp.where(hit, target, t + h)
         saved = accept & hit
-        k_new = c["k"] + saved.astype(jnp.int32)
-        out = dict(c["out"])
-        out["zs"] = out["zs"].at[jnp.where(saved, idx, n_starts), c["k"]].set(
-            z_new.T, mode="drop")
+        k_new = k + saved
         stopped = accept & (stop(z_new) if stop is not None else False)
         finished = accept & (k_new >= K)
-        steps = c["steps"] + active.astype(jnp.int32)
-        rejected = c["rejected"] + reject.astype(jnp.int32)
+        steps = lanes[_STEPS] + active
+        rejected = lanes[_REJECTED] + reject
         too_small = reject & (h * shrink < min_step)
         out_of_steps = active & ~(stopped | finished) & (steps >= max_steps)
-        status = jnp.where(finished, 0, -1)
-        status = jnp.where(stopped, 1, status)
-        status = jnp.where(out_of_steps, 2, status)
-        status = jnp.where(too_small, 3, status)
+        status = jnp.where(finished, 0.0, -1.0)
+        status = jnp.where(stopped, 1.0, status)
+        status = jnp.where(out_of_steps, 2.0, status)
+        status = jnp.where(too_small, 3.0, status)
         t_acc = jnp.where(accept, t_new, t)
         z_acc = jnp.where(accept, z_new, z)
         mon = c["monitor"]
@@ -262,49 +300,57 @@ def solve_ensemble(
         ended = active & (status >= 0)
         # the starts that ended hand in their results ...
         where_to = jnp.where(ended, idx, n_starts)
-        out["t"] = out["t"].at[where_to].set(t_acc, mode="drop")
-        out["z"] = out["z"].at[:, where_to].set(z_acc, mode="drop")
-        out["steps"] = out["steps"].at[where_to].set(steps, mode="drop")
-        out["rejected"] = out["rejected"].at[where_to].set(rejected, mode="drop")
-        out["status"] = out["status"].at[where_to].set(status, mode="drop")
+        results = c["results"].at[:, where_to].set(
+            jnp.concatenate([t_acc[None], z_acc, steps[None], rejected[None], status[None]]),
+            mode="drop")
+        zs = c["zs"]
+        if zs is not None:
+            zs = zs.at[jnp.where(saved, idx, n_starts), k.astype(jnp.int32)].set(
+                z_new.T, mode="drop")
+        mon_out = c["monitor_out"]
         if mon is not None:
-            out["monitor"] = jax.tree_util.tree_map(
-                lambda o, m: o.at[..., where_to].set(m, mode="drop"), out["monitor"], mon)
+            mon_out = jax.tree_util.tree_map(
+                lambda o, m: o.at[..., where_to].set(m, mode="drop"), mon_out, mon)
         # ... and their slots take the next starts in the queue
-        new = c["next"] + jnp.cumsum(ended, dtype=jnp.int32) - 1
+        rank = _prefix_count(ended)
+        new = c["next"] + rank - 1
         take = ended & (new < n_starts)
         new_c = jnp.minimum(new, n_starts - 1)
-        idx = jnp.where(take, new_c, idx)
+        fresh = queue[:, new_c]
+        zf = jnp.where(take, fresh[:2 * n],
+                       jnp.concatenate([z_acc, jnp.where(accept, f_new, f)]))
         zero = jnp.zeros_like(t)
-        state = {
-            "idx": idx,
-            "t": jnp.where(take, zero, t_acc),
-            "z": jnp.where(take, z0[:, new_c], z_acc),
-            "f": jnp.where(take, f0_all[:, new_c], jnp.where(accept, f_new, f)),
-            "h": jnp.where(take, h0_all[new_c], h_next),
-            "after_reject": jnp.where(take, False, jnp.where(active, reject,
-                                                              c["after_reject"])),
-            "k": jnp.where(take, 0, k_new),
-            "active": jnp.where(ended, take, active),
-            "steps": jnp.where(take, 0, steps),
-            "rejected": jnp.where(take, 0, rejected),
-            "next": c["next"] + jnp.sum(ended, dtype=jnp.int32),
-            "iteration": c["iteration"] + 1,
-            "out": out,
-        }
+        after_reject = jnp.where(active, reject, lanes[_AFTER_REJECT] > 0)
+        lanes = jnp.stack([
+            jnp.where(take, zero, t_acc),
+            jnp.where(take, fresh[2 * n], h_next),
+            jnp.where(take, new_c.astype(dtype), lanes[_IDX]),
+            jnp.where(take, zero, k_new),
+            jnp.where(take, zero, steps),
+            jnp.where(take, zero, rejected),
+            jnp.where(take, False, after_reject).astype(dtype),
+            jnp.where(ended, take, active).astype(dtype),
+        ])
         if mon is not None:
-            fresh = lanes_of(mon_all, new_c)
-            mon = jax.tree_util.tree_map(lambda a, b: jnp.where(take, a, b), fresh, mon)
-        state["monitor"] = mon
-        return state
+            mon = jax.tree_util.tree_map(lambda a, b: jnp.where(take, a, b),
+                                         lanes_of(mon_all, new_c), mon)
+        return {"zf": zf, "lanes": lanes, "n_active": lanes[_ACTIVE] @ lane_ones,
+                "next": c["next"] + rank[-1], "iteration": c["iteration"] + 1,
+                "results": results, "zs": zs, "monitor": mon, "monitor_out": mon_out}
 
     final = jax.lax.while_loop(cond, body, init)
-    out = final["out"]
+    res = final["results"]
+    z_final = res[1:n + 1]
+    steps, rejected = res[n + 1].astype(jnp.int32), res[n + 2].astype(jnp.int32)
+    status = res[n + 3].astype(jnp.int32)
+    zs = final["zs"]
+    if zs is None:  # the one saved time is t_end: saved by the starts that ended there
+        hit_end = (status >= 0) & (res[0] == t_grid[:, -1])
+        zs = jnp.where(hit_end[:, None, None], z_final.T[:, None, :], jnp.nan)
     return {
-        "zs": out["zs"], "t_final": out["t"], "z_final": out["z"],
-        "steps": out["steps"], "rejected": out["rejected"],
-        "accepted": out["steps"] - out["rejected"], "status": out["status"],
-        "evaluations": 2 + n_stages * out["steps"], "monitor": out["monitor"],
+        "zs": zs, "t_final": res[0], "z_final": z_final, "steps": steps, "rejected": rejected,
+        "accepted": steps - rejected, "status": status,
+        "evaluations": 2 + n_stages * steps, "monitor": final["monitor_out"],
         "iterations": final["iteration"],
     }
 
@@ -338,6 +384,26 @@ def default_slots(n_starts: int) -> int:
     return n_starts
 
 
+#: Fewest starts per thread worth a thread of their own (each runs its own slots and queue).
+MIN_STARTS_PER_THREAD = 512
+
+
+def default_threads(n_starts: int) -> int:
+    """Threads an ensemble runs on: on CPU, one per core this process may use (but at least
+    :data:`MIN_STARTS_PER_THREAD` starts each); on an accelerator, one.
+
+    A compiled loop over a 3-component state runs on one core (its kernels are too small for
+    XLA's intra-op threads), so the starts are split into equal chunks run by the same program
+    at once from several threads; each start's arithmetic is the same in any chunk.
+    """
+    if jax.default_backend() != "cpu":
+        return 1
+    import os
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, min(cores or 1, n_starts // MIN_STARTS_PER_THREAD))
+
+
 def integrate_ensemble(
     system: Any,
     z0: Any,
@@ -346,6 +412,7 @@ def integrate_ensemble(
     rtol: float = 1e-10,
     atol: float | None = None,
     max_steps: int = 1_000_000,
+    threads: int | None = None,
 ) -> dict[str, np.ndarray]:
     r"""Integrate many initial conditions of ``system`` to ``t_end``: DOP853 lane by lane.
 
@@ -364,6 +431,10 @@ def integrate_ensemble(
         End time, a scalar or one per start ``(B,)``, all ``> 0`` (the start time is 0).
     rtol, atol:
         Tolerances (``atol`` default ``rtol * 1e-2``).
+    threads:
+        Threads running equal chunks of the starts at once (default :func:`default_threads`).
+        Every start takes the same steps whatever the chunk; its state agrees to round-off
+        (XLA may round a batch's elementwise kernels differently for another batch size).
 
     Returns
     -------
@@ -382,21 +453,45 @@ def integrate_ensemble(
     for name, value in (("rtol", rtol), ("atol", atol)):
         if value is not None and not (np.isfinite(value) and value > 0):
             raise ValueError(f"{name}: expected a positive finite number; got {value!r}")
+    n_starts = z0.shape[0]
+    if threads is None:
+        threads = default_threads(n_starts)
+    elif isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise ValueError(f"threads: expected a positive integer; got {threads!r}")
+    threads = min(int(threads), n_starts)
     rtol = float(rtol)
     atol = rtol * 1e-2 if atol is None else float(atol)
     names = ("z_final", "t_final", "steps", "accepted", "rejected", "evaluations", "status")
 
-    slots = default_slots(z0.shape[0])
+    # equal chunks (the last start repeated to fill the last one): one program for all
+    size = -(-n_starts // threads)
+    fill = np.r_[np.arange(n_starts), np.full(size * threads - n_starts, n_starts - 1)]
+    Z0 = np.asarray(z0)[fill].T.reshape(z0.shape[1], threads, size).transpose(1, 0, 2)
+    grids = t_end[fill].reshape(threads, size, 1)
+    slots = default_slots(size)
 
     def program(sys_: Any, Z0: jax.Array, grid: jax.Array) -> tuple:
         out = solve_ensemble(system_field(sys_), Z0, grid, rtol=rtol, atol=atol,
                              max_steps=max_steps, slots=slots)
         return tuple(out[k] for k in names)
 
-    res = _cache.call_on_system("ensemble-dop853", program, system, z0.T, t_end[:, None],
-                                key={"rtol": rtol, "atol": atol, "max_steps": max_steps,
-                                     "slots": slots})
-    out = {k: np.asarray(v) for k, v in zip(names, res)}
+    run, system_args = _cache.program_on_system(
+        "ensemble-dop853", program, system, Z0[0], grids[0],
+        key={"rtol": rtol, "atol": atol, "max_steps": max_steps, "slots": slots})
+
+    def chunk(i: int) -> list[np.ndarray]:
+        return [np.asarray(a) for a in run(*system_args, jnp.asarray(Z0[i]),
+                                           jnp.asarray(grids[i]))]
+
+    if threads == 1:
+        parts = [chunk(0)]
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(threads) as pool:
+            parts = list(pool.map(chunk, range(threads)))
+    out = {k: np.concatenate([p[j] for p in parts], axis=-1)[..., :n_starts]
+           for j, k in enumerate(names)}
     out["z_final"] = out["z_final"].T
     bad = np.flatnonzero(out["status"] != 0)
     if bad.size:
