@@ -38,7 +38,6 @@ idles (its updates are masked) until the last lane finishes.
 from __future__ import annotations
 
 import functools
-import math
 from collections.abc import Callable
 from typing import Any
 
@@ -98,34 +97,8 @@ def _scipy_dop853_coefficients() -> Any:
     return module
 
 
-def _sumsq(x: jax.Array) -> jax.Array:
-    """Sum of squares over the components (axis 0): for a few components, additions in order,
-    which XLA fuses with their neighbours (a reduction is a kernel of its own on CPU)."""
-    if x.shape[0] > 16:
-        return jnp.sum(x * x, axis=0)
-    acc = x[0] * x[0]
-    for i in range(1, x.shape[0]):
-        acc = acc + x[i] * x[i]
-    return acc
-
-
 def _rms(x: jax.Array) -> jax.Array:
     return jnp.sqrt(jnp.mean(x * x, axis=0))
-
-
-def _prefix_count(mask: jax.Array) -> jax.Array:
-    """Inclusive prefix count of a boolean ``(S,)`` vector (``cumsum``), exact.
-
-    As two small triangular products on an ``(m, m)`` blocking, ``m = ceil(sqrt(S))``: XLA's
-    CPU lowering of ``cumsum`` is a chain of reduce-windows that cost more to compile than the
-    rest of the loop's bookkeeping together, and the products cost about ``2 S^1.5`` flops.
-    """
-    S = mask.shape[0]
-    m = max(1, math.isqrt(S - 1) + 1)
-    x = jnp.pad(mask.astype(jnp.float64), (0, m * m - S)).reshape(m, m)
-    within = x @ jnp.asarray(np.triu(np.ones((m, m))))          # prefix inside each row
-    before = within[:, -1] @ jnp.asarray(np.triu(np.ones((m, m)), 1))  # rows before
-    return (within + before[:, None]).reshape(-1)[:S].astype(jnp.int32)
 
 
 def _initial_step(field: Callable, z0: jax.Array, f0: jax.Array, t_end: jax.Array,
@@ -141,11 +114,6 @@ def _initial_step(field: Callable, z0: jax.Array, f0: jax.Array, t_end: jax.Arra
     h1 = jnp.where((d1 <= 1e-15) & (d2 <= 1e-15), jnp.maximum(1e-6, h0 * 1e-3),
                    (0.01 / jnp.where(dmax > 0, dmax, 1.0)) ** (1.0 / 8.0))
     return jnp.minimum(jnp.minimum(100 * h0, h1), t_end)
-
-
-#: Rows of the per-lane state: every per-lane scalar in one ``(8, S)`` float array, so that
-#: their updates are one elementwise kernel (integers are exact in float64).
-_T, _H, _IDX, _K, _STEPS, _REJECTED, _AFTER_REJECT, _ACTIVE = range(8)
 
 
 def solve_ensemble(
@@ -193,11 +161,6 @@ def solve_ensemble(
     ``(n, B)``, ``steps``, ``accepted``, ``rejected``, ``status`` (see :data:`STATUS`),
     ``evaluations`` (of the field, per start), ``monitor`` (lane axis ``B``) and
     ``iterations`` (of the loop).
-
-    The loop's per-lane scalars are rows of one array, the queue's ranks a product
-    (:func:`_prefix_count`), the component sums additions in order (:func:`_sumsq`): XLA's CPU
-    backend compiles every kernel of the program separately, at some 20 ms each, and these
-    choices remove about a fifth of them (a cold call is mostly compilation).
     """
     tab = dop853_tableau() if tableau is None else tableau
     A, Bw, E3, E5 = tab["A"], tab["B"], tab["E3"], tab["E5"]
@@ -212,44 +175,39 @@ def solve_ensemble(
     S = n_starts if slots is None else max(1, min(int(slots), n_starts))
     K = t_grid.shape[1]
     dtype = z0.dtype
+    t_end_all = t_grid[:, -1]
     f0_all = field(z0)
-    h0_all = _initial_step(field, z0, f0_all, t_grid[:, -1], rtol, atol)
-    # what a slot takes from the queue, in one array: z0, f0 and h0 of each start
-    queue = jnp.concatenate([z0, f0_all, h0_all[None]], axis=0)
+    h0_all = _initial_step(field, z0, f0_all, t_end_all, rtol, atol)
     mon_all = None if monitor_init is None else monitor_init(z0)
 
-    def lanes_of(tree: Any, idx: Any) -> Any:
+    def lanes_of(tree: Any, idx: jax.Array) -> Any:
         return jax.tree_util.tree_map(lambda a: a[..., idx], tree)
 
-    lanes0 = jnp.zeros((8, S), dtype).at[_H].set(h0_all[:S]).at[_ACTIVE].set(1.0)
-    lanes0 = lanes0.at[_IDX].set(jnp.arange(S, dtype=dtype))
-    init = {
-        "zf": queue[:2 * n, :S], "lanes": lanes0,
-        "n_active": jnp.asarray(S, dtype), "next": jnp.asarray(S, jnp.int32),
-        "iteration": jnp.asarray(0, jnp.int32),
-        # results of each start: t, z (n rows), steps, rejected, status
-        "results": jnp.concatenate([jnp.zeros((1, n_starts), dtype),
-                                    jnp.full((n, n_starts), jnp.nan, dtype),
-                                    jnp.zeros((2, n_starts), dtype),
-                                    jnp.full((1, n_starts), -1.0, dtype)]),
-        # K = 1: the saved state is the final one, no second scatter
-        "zs": jnp.full((n_starts, K, n), jnp.nan, dtype) if K > 1 else None,
-        "monitor": None if mon_all is None else lanes_of(mon_all, slice(0, S)),
-        "monitor_out": mon_all,
+    izeros = jnp.zeros(S, dtype=jnp.int32)
+    first = jnp.arange(S)
+    out_init = {
+        "zs": jnp.full((n_starts, K, n), jnp.nan, dtype=dtype),
+        "t": jnp.zeros(n_starts, dtype), "z": jnp.full((n, n_starts), jnp.nan, dtype),
+        "steps": jnp.zeros(n_starts, jnp.int32), "rejected": jnp.zeros(n_starts, jnp.int32),
+        "status": jnp.full(n_starts, -1, jnp.int32), "monitor": mon_all,
     }
-    lane_ones = jnp.ones(S, dtype)
+    init = {
+        "idx": first, "t": jnp.zeros(S, dtype), "z": z0[:, first], "f": f0_all[:, first],
+        "h": h0_all[first], "after_reject": jnp.zeros(S, bool), "k": izeros,
+        "active": jnp.ones(S, bool), "steps": izeros, "rejected": izeros,
+        "monitor": None if mon_all is None else lanes_of(mon_all, first),
+        "next": jnp.asarray(S, jnp.int32), "iteration": jnp.asarray(0, jnp.int32),
+        "out": out_init,
+    }
 
     def cond(c: dict[str, Any]) -> jax.Array:
-        return c["n_active"] > 0
+        return jnp.any(c["active"])
 
     def body(c: dict[str, Any]) -> dict[str, Any]:
-        lanes, z, f = c["lanes"], c["zf"][:n], c["zf"][n:]
-        t, k = lanes[_T], lanes[_K]
-        active = lanes[_ACTIVE] > 0
-        idx = lanes[_IDX].astype(jnp.int32)
-        target = t_grid[idx, jnp.minimum(k.astype(jnp.int32), K - 1)]
+        idx, t, z, f, h_abs, active = c["idx"], c["t"], c["z"], c["f"], c["h"], c["active"]
+        target = t_grid[idx, jnp.minimum(c["k"], K - 1)]
         min_step = 10 * jnp.abs(jnp.nextafter(t, jnp.inf) - t)
-        h_abs = jnp.maximum(lanes[_H], min_step)
+        h_abs = jnp.maximum(h_abs, min_step)
         hit = t + h_abs >= target
         h = jnp.where(hit, target - t, h_abs)
         # The stages as a loop, not unrolled: one field evaluation in the program instead of 13
@@ -265,8 +223,9 @@ def solve_ensemble(
         ks, z_new = jax.lax.fori_loop(1, n_stages + 1, stage, (ks, z))
         f_new = ks[n_stages]
         scale = atol + jnp.maximum(jnp.abs(z), jnp.abs(z_new)) * rtol
-        e5_2 = _sumsq(jnp.tensordot(e5_row, ks, axes=1) / scale)
-        e3_2 = _sumsq(jnp.tensordot(e3_row, ks, axes=1) / scale)
+        e5 = jnp.tensordot(e5_row, ks, axes=1) / scale
+        e3 = jnp.tensordot(e3_row, ks, axes=1) / scale
+        e5_2, e3_2 = jnp.sum(e5 * e5, axis=0), jnp.sum(e3 * e3, axis=0)
         denom = e5_2 + 0.01 * e3_2
         err = jnp.where(denom > 0, h * e5_2 / jnp.sqrt(jnp.where(denom > 0, denom, 1.0) * n),
                         0.0)
@@ -276,22 +235,25 @@ def solve_ensemble(
         accept = active & (err < 1.0)
         reject = active & ~accept
         grow = jnp.minimum(MAX_FACTOR, power)
-        grow = jnp.where(lanes[_AFTER_REJECT] > 0, jnp.minimum(1.0, grow), grow)
+        grow = jnp.where(c["after_reject"], jnp.minimum(1.0, grow), grow)
         shrink = jnp.maximum(MIN_FACTOR, power)
-        h_next = jnp.where(accept, h * grow, jnp.where(reject, h * shrink, lanes[_H]))
+        h_next = jnp.where(accept, h * grow, jnp.where(reject, h * shrink, c["h"]))
         t_new = jnp.where(hit, target, t + h)
         saved = accept & hit
-        k_new = k + saved
+        k_new = c["k"] + saved.astype(jnp.int32)
+        out = dict(c["out"])
+        out["zs"] = out["zs"].at[jnp.where(saved, idx, n_starts), c["k"]].set(
+            z_new.T, mode="drop")
         stopped = accept & (stop(z_new) if stop is not None else False)
         finished = accept & (k_new >= K)
-        steps = lanes[_STEPS] + active
-        rejected = lanes[_REJECTED] + reject
+        steps = c["steps"] + active.astype(jnp.int32)
+        rejected = c["rejected"] + reject.astype(jnp.int32)
         too_small = reject & (h * shrink < min_step)
         out_of_steps = active & ~(stopped | finished) & (steps >= max_steps)
-        status = jnp.where(finished, 0.0, -1.0)
-        status = jnp.where(stopped, 1.0, status)
-        status = jnp.where(out_of_steps, 2.0, status)
-        status = jnp.where(too_small, 3.0, status)
+        status = jnp.where(finished, 0, -1)
+        status = jnp.where(stopped, 1, status)
+        status = jnp.where(out_of_steps, 2, status)
+        status = jnp.where(too_small, 3, status)
         t_acc = jnp.where(accept, t_new, t)
         z_acc = jnp.where(accept, z_new, z)
         mon = c["monitor"]
@@ -300,57 +262,49 @@ def solve_ensemble(
         ended = active & (status >= 0)
         # the starts that ended hand in their results ...
         where_to = jnp.where(ended, idx, n_starts)
-        results = c["results"].at[:, where_to].set(
-            jnp.concatenate([t_acc[None], z_acc, steps[None], rejected[None], status[None]]),
-            mode="drop")
-        zs = c["zs"]
-        if zs is not None:
-            zs = zs.at[jnp.where(saved, idx, n_starts), k.astype(jnp.int32)].set(
-                z_new.T, mode="drop")
-        mon_out = c["monitor_out"]
+        out["t"] = out["t"].at[where_to].set(t_acc, mode="drop")
+        out["z"] = out["z"].at[:, where_to].set(z_acc, mode="drop")
+        out["steps"] = out["steps"].at[where_to].set(steps, mode="drop")
+        out["rejected"] = out["rejected"].at[where_to].set(rejected, mode="drop")
+        out["status"] = out["status"].at[where_to].set(status, mode="drop")
         if mon is not None:
-            mon_out = jax.tree_util.tree_map(
-                lambda o, m: o.at[..., where_to].set(m, mode="drop"), mon_out, mon)
+            out["monitor"] = jax.tree_util.tree_map(
+                lambda o, m: o.at[..., where_to].set(m, mode="drop"), out["monitor"], mon)
         # ... and their slots take the next starts in the queue
-        rank = _prefix_count(ended)
-        new = c["next"] + rank - 1
+        new = c["next"] + jnp.cumsum(ended, dtype=jnp.int32) - 1
         take = ended & (new < n_starts)
         new_c = jnp.minimum(new, n_starts - 1)
-        fresh = queue[:, new_c]
-        zf = jnp.where(take, fresh[:2 * n],
-                       jnp.concatenate([z_acc, jnp.where(accept, f_new, f)]))
+        idx = jnp.where(take, new_c, idx)
         zero = jnp.zeros_like(t)
-        after_reject = jnp.where(active, reject, lanes[_AFTER_REJECT] > 0)
-        lanes = jnp.stack([
-            jnp.where(take, zero, t_acc),
-            jnp.where(take, fresh[2 * n], h_next),
-            jnp.where(take, new_c.astype(dtype), lanes[_IDX]),
-            jnp.where(take, zero, k_new),
-            jnp.where(take, zero, steps),
-            jnp.where(take, zero, rejected),
-            jnp.where(take, False, after_reject).astype(dtype),
-            jnp.where(ended, take, active).astype(dtype),
-        ])
+        state = {
+            "idx": idx,
+            "t": jnp.where(take, zero, t_acc),
+            "z": jnp.where(take, z0[:, new_c], z_acc),
+            "f": jnp.where(take, f0_all[:, new_c], jnp.where(accept, f_new, f)),
+            "h": jnp.where(take, h0_all[new_c], h_next),
+            "after_reject": jnp.where(take, False, jnp.where(active, reject,
+                                                              c["after_reject"])),
+            "k": jnp.where(take, 0, k_new),
+            "active": jnp.where(ended, take, active),
+            "steps": jnp.where(take, 0, steps),
+            "rejected": jnp.where(take, 0, rejected),
+            "next": c["next"] + jnp.sum(ended, dtype=jnp.int32),
+            "iteration": c["iteration"] + 1,
+            "out": out,
+        }
         if mon is not None:
-            mon = jax.tree_util.tree_map(lambda a, b: jnp.where(take, a, b),
-                                         lanes_of(mon_all, new_c), mon)
-        return {"zf": zf, "lanes": lanes, "n_active": lanes[_ACTIVE] @ lane_ones,
-                "next": c["next"] + rank[-1], "iteration": c["iteration"] + 1,
-                "results": results, "zs": zs, "monitor": mon, "monitor_out": mon_out}
+            fresh = lanes_of(mon_all, new_c)
+            mon = jax.tree_util.tree_map(lambda a, b: jnp.where(take, a, b), fresh, mon)
+        state["monitor"] = mon
+        return state
 
     final = jax.lax.while_loop(cond, body, init)
-    res = final["results"]
-    z_final = res[1:n + 1]
-    steps, rejected = res[n + 1].astype(jnp.int32), res[n + 2].astype(jnp.int32)
-    status = res[n + 3].astype(jnp.int32)
-    zs = final["zs"]
-    if zs is None:  # the one saved time is t_end: saved by the starts that ended there
-        hit_end = (status >= 0) & (res[0] == t_grid[:, -1])
-        zs = jnp.where(hit_end[:, None, None], z_final.T[:, None, :], jnp.nan)
+    out = final["out"]
     return {
-        "zs": zs, "t_final": res[0], "z_final": z_final, "steps": steps, "rejected": rejected,
-        "accepted": steps - rejected, "status": status,
-        "evaluations": 2 + n_stages * steps, "monitor": final["monitor_out"],
+        "zs": out["zs"], "t_final": out["t"], "z_final": out["z"],
+        "steps": out["steps"], "rejected": out["rejected"],
+        "accepted": out["steps"] - out["rejected"], "status": out["status"],
+        "evaluations": 2 + n_stages * out["steps"], "monitor": out["monitor"],
         "iterations": final["iteration"],
     }
 
