@@ -7,10 +7,20 @@ import os
 import shutil
 import tempfile
 
-import jax
-import jax.monitoring
-import numpy as np
-import pytest
+# The suite compiles some hundreds of small programs and runs each briefly, so most of its time
+# is XLA compiling. XLA's classic CPU code generator compiles in about half the time of its
+# default MLIR fusion emitters, for slower code (1.8 times, measured on the ensemble loop), with
+# the same semantics: the tests use it (their subprocesses inherit it). The benchmarks and the
+# library never set it. METRIPLECTIC_TEST_DEFAULT_XLA=1 runs the suite with XLA's defaults.
+if not os.environ.get("METRIPLECTIC_TEST_DEFAULT_XLA"):
+    _flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_cpu_use_fusion_emitters" not in _flags:
+        os.environ["XLA_FLAGS"] = f"{_flags} --xla_cpu_use_fusion_emitters=false".strip()
+
+import jax  # noqa: E402  (after XLA_FLAGS)
+import jax.monitoring  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 # The test process never reads or writes JAX's persistent compilation cache (the command line

@@ -292,6 +292,8 @@ def _environment() -> dict[str, str]:
         "backend": jax.default_backend(),
         "device": getattr(device, "device_kind", str(device)),
         "x64": str(jax.config.read("jax_enable_x64")),
+        # the compiler's options change the executable (not its results beyond round-off)
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
     }
 
 
