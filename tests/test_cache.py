@@ -207,6 +207,28 @@ def test_a_stored_program_with_a_dense_solve_runs_in_a_fresh_process(tmp_path):
                               text=True, env=dict(env, **{_cache.ENV_DISABLE: disabled}))
         assert proc.returncode == 0, (i, proc.returncode, proc.stderr[-2000:])
         outs.append(np.load(out))
-    assert any(p.name.startswith("dg-solve") for p in (tmp_path / "c" / "programs").iterdir())
+    stored = [p for p in (tmp_path / "c" / "programs").iterdir() if p.name.startswith("dg-solve")]
+    assert stored
     np.testing.assert_array_equal(outs[1], outs[0])
     np.testing.assert_array_equal(outs[2], outs[0])
+    # the stored file says it calls LAPACK, so that its loader binds the kernels first
+    assert all(_header(p)["lapack"] for p in stored)
+
+
+def _header(path) -> dict:
+    import json
+
+    data = path.read_bytes()[len(_cache.FORMAT):]
+    return json.loads(data[:data.index(b"\n")])
+
+
+def test_only_a_program_that_calls_lapack_is_marked_so():
+    """A stored program is marked as calling LAPACK exactly when its compiled code does (only
+    then does loading it import JAX's linear algebra, 0.2 s)."""
+    import jax
+    import jax.numpy as jnp
+
+    a, b = jnp.eye(3) * 2.0, jnp.ones(3)
+    solve = jax.jit(jnp.linalg.solve).lower(a, b).compile()
+    plain = jax.jit(lambda a, b: a @ b + jnp.sin(b)).lower(a, b).compile()
+    assert _cache._calls_lapack(solve) and not _cache._calls_lapack(plain)

@@ -342,7 +342,8 @@ def _read(path: Path, n_in: int) -> Callable | None:
         import jax
         from jax.experimental.serialize_executable import deserialize_and_load
 
-        _initialise_lapack()
+        if header.get("lapack", True):  # only a program that calls them needs them bound
+            _initialise_lapack()
         in_tree = jax.tree_util.tree_structure((tuple(range(n_in)), {}))
         out_tree = jax.tree_util.tree_structure(tuple(range(header["n_out"])))
         program = deserialize_and_load(payload, in_tree, out_tree)
@@ -371,6 +372,16 @@ def _initialise_lapack() -> None:
         initialise()
 
 
+def _calls_lapack(program: Any) -> bool:
+    """Whether a compiled program calls JAX's LAPACK kernels (custom calls ``lapack_*``): only
+    then must :func:`_initialise_lapack` run before it is loaded (it imports JAX's linear
+    algebra, 0.2 s of a command that loads, say, an ensemble program). True when unknown."""
+    try:
+        return "custom_call_target=\"lapack_" in program.as_text()
+    except Exception:  # pragma: no cover - no text: assume it does
+        return True
+
+
 def _write(path: Path, program: Any, n_in: int, n_out: int) -> None:
     from jax.experimental.serialize_executable import serialize
 
@@ -381,7 +392,7 @@ def _write(path: Path, program: Any, n_in: int, n_out: int) -> None:
     except Exception:  # e.g. a host callback in a user's function: run it, just don't store it
         return
     header = json.dumps({"sha256": hashlib.sha256(payload).hexdigest(), "n_in": n_in,
-                         "n_out": n_out}).encode()
+                         "n_out": n_out, "lapack": _calls_lapack(program)}).encode()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with atomic_path(path) as tmp:
