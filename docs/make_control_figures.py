@@ -56,7 +56,7 @@ def _save(fig, name):
 
 INERTIA_CASES = ([("I1", e) for e in (-0.85, -0.6, -0.4, -0.2, -0.1, 0.0, 0.1, 0.2, 0.5, 1.0)]
                  + [("I3", e) for e in (-0.5, 0.5, 7.0)] + [("all", 0.5)])
-INERTIA_HEADER = ["| error on | eps | estimate | linear target axis, rate | final axis | "
+INERTIA_ERROR_HEADER = ["| error on | eps | estimate | linear target axis, rate | final axis | "
                   "time to 1 deg | energy drift | final spin-rate error | max relative power |",
                   "|---|---|---|---|---|---|---|---|---|"]
 
@@ -88,7 +88,7 @@ def inertia_error_line(r):
 
 def inertia_error():
     rows = inertia_error_rows()
-    print("\n" + "\n".join(INERTIA_HEADER + [inertia_error_line(r) for r in rows]))
+    print("\n" + "\n".join(INERTIA_ERROR_HEADER + [inertia_error_line(r) for r in rows]))
     sel = [r for r in rows if r["which"] == "I1"]
     eps = [r["eps"] for r in sel]
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
@@ -113,7 +113,7 @@ def inertia_error():
 
 
 TORQUE_FRACTIONS = (1.0, 0.5, 0.3, 0.2, 0.1, 0.05, 0.02)
-TORQUE_HEADER = ["| TMAX / peak | TMAX | time to 1 deg | energy drift | max relative power |",
+TORQUE_LIMIT_HEADER = ["| TMAX / peak | TMAX | time to 1 deg | energy drift | max relative power |",
                  "|---|---|---|---|---|"]
 
 
@@ -147,7 +147,7 @@ def torque_limit():
     rows = torque_limit_rows()
     peak = rows[0]["peak_torque"]
     print(f"\nPeak torque without limit: {peak:.5g}\n")
-    print("\n".join(TORQUE_HEADER + [torque_limit_line(r) for r in rows]))
+    print("\n".join(TORQUE_LIMIT_HEADER + [torque_limit_line(r) for r in rows]))
     fig, ax = plt.subplots(figsize=(5, 3.5))
     ax.plot([r["fraction"] for r in rows],
             [np.nan if r["time_to_1deg"] is None else r["time_to_1deg"] for r in rows], "o-")

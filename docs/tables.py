@@ -305,39 +305,19 @@ def _control():
     return _load(DOCS / "make_control_figures.py", "_docs_make_control_figures")
 
 
-def _control_inertia_error() -> list[str]:
-    c = _control()
-    return c.INERTIA_HEADER + [c.inertia_error_line(r) for r in c.inertia_error_rows()]
+def _control_table(name: str) -> Callable[[], list[str]]:
+    """The table ``NAME`` of docs/make_control_figures.py: its ``NAME_HEADER`` and one
+    ``NAME_line`` per row of ``NAME_rows()`` (the damper's also returns its runs)."""
 
+    def table() -> list[str]:
+        c = _control()
+        rows = getattr(c, f"{name}_rows")()
+        if name == "damper":
+            rows = rows[0]
+        line = getattr(c, f"{name}_line")
+        return getattr(c, f"{name.upper()}_HEADER") + [line(r) for r in rows]
 
-def _control_torque_limit() -> list[str]:
-    c = _control()
-    return c.TORQUE_HEADER + [c.torque_limit_line(r) for r in c.torque_limit_rows()]
-
-
-def _control_hold() -> list[str]:
-    c = _control()
-    return c.HOLD_HEADER + [c.hold_line(r) for r in c.hold_rows()]
-
-
-def _control_hold_limit() -> list[str]:
-    c = _control()
-    return c.HOLD_LIMIT_HEADER + [c.hold_limit_line(r) for r in c.hold_limit_rows()]
-
-
-def _control_noise() -> list[str]:
-    c = _control()
-    return c.NOISE_HEADER + [c.noise_line(r) for r in c.noise_rows()]
-
-
-def _control_damper() -> list[str]:
-    c = _control()
-    return c.DAMPER_HEADER + [c.damper_line(r) for r in c.damper_rows()[0]]
-
-
-def _control_linear_rate() -> list[str]:
-    c = _control()
-    return c.LINEAR_RATE_HEADER + [c.linear_rate_line(r) for r in c.linear_rate_rows()]
+    return table
 
 
 TABLES: dict[str, Callable[[], list[str]]] = {
@@ -354,13 +334,13 @@ TABLES: dict[str, Callable[[], list[str]]] = {
     "euler-gimbal-near-miss": _euler_gimbal_near_miss,
     "checks-dense": _checks_dense,
     "checks-probe": _checks_probe,
-    "control-inertia-error": _control_inertia_error,
-    "control-torque-limit": _control_torque_limit,
-    "control-hold": _control_hold,
-    "control-hold-limit": _control_hold_limit,
-    "control-noise": _control_noise,
-    "control-damper": _control_damper,
-    "control-linear-rate": _control_linear_rate,
+    "control-inertia-error": _control_table("inertia_error"),
+    "control-torque-limit": _control_table("torque_limit"),
+    "control-hold": _control_table("hold"),
+    "control-hold-limit": _control_table("hold_limit"),
+    "control-noise": _control_table("noise"),
+    "control-damper": _control_table("damper"),
+    "control-linear-rate": _control_table("linear_rate"),
 }
 
 

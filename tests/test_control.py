@@ -351,14 +351,14 @@ def test_docs_control_tables_rows_are_this_computation():
     tables = docs_tables()
     c = tables._control()
     free = c.torque_limit_case(1.0, None)
-    fresh = c.TORQUE_HEADER + [None] * len(c.TORQUE_FRACTIONS)
+    fresh = c.TORQUE_LIMIT_HEADER + [None] * len(c.TORQUE_FRACTIONS)
     for frac in (1.0, 0.1):
         r = free if frac == 1.0 else c.torque_limit_case(frac, free["peak_torque"])
         fresh[2 + c.TORQUE_FRACTIONS.index(frac)] = c.torque_limit_line(r)
     problems = tables.check("control-torque-limit", fresh)
     page, lines = tables.printed("control-torque-limit")
     assert f"unlimited peak torque {free['peak_torque']:.5g}" in page.read_text()
-    inertia = c.INERTIA_HEADER + [None] * len(c.INERTIA_CASES)
+    inertia = c.INERTIA_ERROR_HEADER + [None] * len(c.INERTIA_CASES)
     for case in (("I1", 0.0), ("I1", 0.5)):
         inertia[2 + c.INERTIA_CASES.index(case)] = c.inertia_error_line(
             c.inertia_error_case(*case))
