@@ -48,7 +48,7 @@ def test_threads_split_the_starts_without_changing_their_steps():
     starts = np.random.default_rng(4).normal(size=(7, 3))
     t_end = np.linspace(5.0, 20.0, 7)  # one end time per start, kept with it in its chunk
     one = mp.integrate_ensemble(system, starts, t_end, threads=1)
-    three = mp.integrate_ensemble(system, starts, t_end, threads=3)  # 3 + 3 + 1 (padded)
+    three = mp.integrate_ensemble(system, starts, t_end, threads=3)  # 3 + 3 + 1 padded to 3
     for k in ("steps", "rejected", "evaluations", "status", "t_final"):
         np.testing.assert_array_equal(three[k], one[k])
     np.testing.assert_allclose(three["z_final"], one["z_final"], rtol=0, atol=1e-12)

@@ -348,7 +348,7 @@ def default_threads(n_starts: int) -> int:
 
     A compiled loop over a 3-component state runs on one core (its kernels are too small for
     XLA's intra-op threads), so the starts are split into equal chunks run by the same program
-    at once from several threads; each start's arithmetic is the same in any chunk.
+    at once from several threads; each start takes the same steps in any chunk.
     """
     if jax.default_backend() != "cpu":
         return 1
