@@ -57,8 +57,9 @@ def _save(fig, name):
 INERTIA_CASES = ([("I1", e) for e in (-0.85, -0.6, -0.4, -0.2, -0.1, 0.0, 0.1, 0.2, 0.5, 1.0)]
                  + [("I3", e) for e in (-0.5, 0.5, 7.0)] + [("all", 0.5)])
 INERTIA_ERROR_HEADER = ["| error on | eps | estimate | linear target axis, rate | final axis | "
-                  "time to 1 deg | energy drift | final spin-rate error | max relative power |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                        "time to 1 deg | energy drift | final spin-rate error | "
+                        "max relative power |",
+                        "|---|---|---|---|---|---|---|---|---|"]
 
 
 def inertia_error_case(which, eps):
@@ -113,8 +114,9 @@ def inertia_error():
 
 
 TORQUE_FRACTIONS = (1.0, 0.5, 0.3, 0.2, 0.1, 0.05, 0.02)
-TORQUE_LIMIT_HEADER = ["| TMAX / peak | TMAX | time to 1 deg | energy drift | max relative power |",
-                 "|---|---|---|---|---|"]
+TORQUE_LIMIT_HEADER = ["| TMAX / peak | TMAX | time to 1 deg | energy drift | "
+                       "max relative power |",
+                       "|---|---|---|---|---|"]
 
 
 def torque_limit_case(frac, peak):
