@@ -350,12 +350,17 @@ def default_threads(n_starts: int) -> int:
     XLA's intra-op threads), so the starts are split into equal chunks run by the same program
     at once from several threads; each start takes the same steps in any chunk.
     """
+    return max(1, min(cpu_threads(), n_starts // MIN_STARTS_PER_THREAD))
+
+
+def cpu_threads() -> int:
+    """The cores this process may use when JAX computes on the CPU; 1 on an accelerator."""
     if jax.default_backend() != "cpu":
         return 1
     import os
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return max(1, min(cores or 1, n_starts // MIN_STARTS_PER_THREAD))
+    return max(1, cores or 1)
 
 
 def integrate_ensemble(

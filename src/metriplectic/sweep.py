@@ -315,8 +315,7 @@ def sweep(
         say(len(results), n_chunks)
 
     if scheduler is None:
-        for c in todo:
-            finished(c, run_chunk(specs[c]))
+        _run_here(specs, todo, finished)
     else:
         _run_distributed(scheduler, [(c, specs[c]) for c in todo], finished)
 
@@ -334,6 +333,28 @@ def sweep(
             except OSError:  # something else lives there: leave it
                 pass
     return merged
+
+
+def _run_here(specs: list[dict[str, Any]], todo: list[int],
+              finished: Callable[[int, dict[str, np.ndarray]], None]) -> None:
+    """The chunks in this process: the first alone (it compiles the chunk program), the others
+    from one thread per core (the program runs one core each), each result written as it
+    arrives. Every chunk is the same program on the same shapes: the results are those of one
+    chunk after the other, bit for bit."""
+    from ._ensemble import cpu_threads
+
+    workers = min(cpu_threads(), len(todo))
+    if workers <= 1:
+        for c in todo:
+            finished(c, run_chunk(specs[c]))
+        return
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+
+    finished(todo[0], run_chunk(specs[todo[0]]))
+    with ThreadPoolExecutor(workers) as pool:
+        futures = {pool.submit(run_chunk, specs[c]): c for c in todo[1:]}
+        for future in as_completed(futures):
+            finished(futures[future], future.result())
 
 
 def _run_distributed(scheduler: Any, jobs: Iterable[tuple[int, dict[str, Any]]],
