@@ -320,6 +320,68 @@ def _control_table(name: str) -> Callable[[], list[str]]:
     return table
 
 
+# ---------------------------------------------------------------------- the collisional plasma
+#: The runs of docs/vlasov.md's damping table, ``(C, particles, cells, h)``: Landau damping at
+#: k = 0.5, alpha = 0.01, dt = 0.1, to t = 30 without collisions and t = 12 with them (the
+#: defaults of benchmarks/bench_vlasov.py).
+VLASOV_RUNS = ((0.0, 100_000, 32, 0.6), (0.05, 40_000, 32, 0.6), (0.05, 80_000, 32, 0.4),
+               (0.1, 40_000, 32, 0.6), (0.1, 80_000, 32, 0.6), (0.1, 40_000, 16, 0.6),
+               (0.1, 40_000, 64, 0.6), (0.1, 80_000, 32, 0.4))
+
+
+def vlasov_fit(C: float, particles: int, cells: int, h: float) -> tuple[float, float]:
+    """The fitted ``(gamma, omega)`` of one run of :data:`VLASOV_RUNS` (about a minute each)."""
+    from metriplectic.vlasov.fit import fit_damping
+    from metriplectic.vlasov.simulation import landau_damping
+
+    r = landau_damping(k=0.5, alpha=0.01, particles=particles, cells=cells, collisions=C,
+                       dt=0.1, t_end=30.0 if C == 0 else 12.0, h=h)
+    fit = fit_damping(r["t"], r["mode1"])
+    return fit["gamma"], fit["omega"]
+
+
+def vlasov_damping(fits: dict | None = None) -> list[str | None]:
+    """The damping table: each run's fit against the references, the wofz root of the
+    collisionless dispersion relation, and for C > 0 the Hermite roots of the linearised
+    collisional operator, smoothed at the mesh width h (``sigma^2 = h^2 / 4``) and not
+    (Landau). A reference's numbers are printed in the first row of its (C, h). ``fits`` maps
+    runs to ``(gamma, omega)``; a run not in it gives ``None`` lines (not compared)."""
+    from metriplectic.vlasov.dispersion import collisional_root, landau_root
+
+    fits = {run: vlasov_fit(*run) for run in VLASOV_RUNS} if fits is None else fits
+
+    def err(fit: tuple[float, float], om: complex) -> str:
+        eg = abs(fit[0] - om.imag) / abs(om.imag) * 100
+        ew = abs(fit[1] - om.real) / om.real * 100
+        return f"{eg:.1f} % / {ew:.2f} %" if ew < 0.1 else f"{eg:.1f} % / {ew:.1f} %"
+
+    def ref(om: complex, label: str, C: float, h: float) -> str:
+        if (C, h, label) in shown:
+            return label
+        shown.add((C, h, label))
+        return f"{om.imag:.5f} / {om.real:.5f} ({label})"
+
+    shown: set = set()
+    lines: list[str | None] = ["| C | N | M | h | fitted gamma | fitted omega | "
+                               "reference gamma / omega | errors gamma / omega |",
+                               "|---|---|---|---|---|---|---|---|"]
+    for run in VLASOV_RUNS:
+        C, n, m, h = run
+        fit = fits.get(run)
+        head = f"| {C:g} | {n:.0e}".replace("e+0", "e") + f" | {m} | {'' if C == 0 else h} | "
+        refs = ((landau_root(0.5), "wofz root"),) if C == 0 else (
+            (collisional_root(0.5, C, sigma2=h**2 / 4), f"smoothed, h = {h:g}"),
+            (collisional_root(0.5, C), "Landau"))
+        for i, (om, label) in enumerate(refs):
+            cell = ref(om, label, C, h)  # marked shown even when the run is not recomputed
+            if fit is None:
+                lines.append(None)
+                continue
+            start = head + f"{fit[0]:.5f} | {fit[1]:.5f} | " if i == 0 else "| | | | | | | "
+            lines.append(f"{start}{cell} | {err(fit, om)} |")
+    return lines
+
+
 TABLES: dict[str, Callable[[], list[str]]] = {
     "friction-oscillator": lambda: _friction("friction-oscillator"),
     "friction-pendulum": lambda: _friction("friction-pendulum"),
@@ -341,6 +403,7 @@ TABLES: dict[str, Callable[[], list[str]]] = {
     "control-noise": _control_table("noise"),
     "control-damper": _control_table("damper"),
     "control-linear-rate": _control_table("linear_rate"),
+    "vlasov-damping": vlasov_damping,
 }
 
 
@@ -359,7 +422,8 @@ COMPARED_IN: dict[str, str] = {"checks-probe": "tests/test_probes.py",
                                "control-hold-limit": "tests/test_control.py",
                                "control-noise": "tests/test_control.py",
                                "control-damper": "tests/test_control.py",
-                               "control-linear-rate": "tests/test_control.py"}
+                               "control-linear-rate": "tests/test_control.py",
+                               "vlasov-damping": "tests/test_vlasov.py"}
 
 
 # ----------------------------------------------------------------------------- pages

@@ -156,3 +156,21 @@ def test_collisionless_landau_damping(collisionless):
     assert np.max(np.abs(P[:, 1] - P[0, 1])) < 1e-14  # y-momentum: exact
     scale = np.sum(np.abs(r["final"][1])) * 4 * np.pi / 20000
     assert np.max(np.abs(P[:, 0] - P[0, 0])) < 100 * EPS * scale  # x-momentum: round-off
+
+
+def test_docs_damping_table_row_is_this_computation():
+    """The C = 0.1, N = 4e4, M = 16 row of docs/vlasov.md's damping table (the cheapest run,
+    about 30 s), recomputed; the other rows take a minute each
+    (``python docs/tables.py vlasov-damping`` recomputes them all)."""
+    from conftest import docs_tables
+
+    tables = docs_tables()
+    run = (0.1, 40_000, 16, 0.6)
+    fresh = tables.vlasov_damping({run: tables.vlasov_fit(*run)})
+    assert sum(line is not None for line in fresh) == 4  # header, rule and the run's two rows
+    problems = tables.check("vlasov-damping", fresh)
+    assert not problems, "\n".join(problems)
+    # the control: a fit off in its third digit is caught
+    stale = tables.vlasov_damping({run: (-0.1408, 1.29211)})
+    assert tables.compare(tables.printed("vlasov-damping")[1], stale)
+
