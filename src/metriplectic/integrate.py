@@ -726,8 +726,8 @@ def _integrate_dg(
         observables=options["observables"], save_states=options["save_states"],
         progress=options["progress"],
     )
-    ts = t0 + dt_exact * save_every * np.arange(n_save + 1, dtype=np.float64)
-    ts[-1] = t_end
+    ts = run.ts.copy()
+    ts[-1] = t_end  # the end the caller asked for, not t0 + n_steps dt (equal to rounding)
     solved = run.solved
     times, series, z_end = _cut_rows(solved, ts, event is not None, t_end, z0.ndim == 2,
                                      drop_last=True)

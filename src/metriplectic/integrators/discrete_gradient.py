@@ -839,6 +839,7 @@ class SchemeRun(NamedTuple):
     z: np.ndarray | None
     stats: dict[str, Any]
     solved: Any  # metriplectic.integrate._Solved: every saved row, as the solve returned it
+    ts: np.ndarray  # the save times: every ``save_every``-th step end, from t0 to the last
 
 
 def run_scheme(
@@ -908,4 +909,4 @@ def run_scheme(
         stats["rhs_evaluations"] = iters + 2 * int(made.sum())
     # the saved rows on the grid (the solve's extra last row repeats the state at t_end)
     z_rows = None if out.z is None else out.z[..., :-1, :]
-    return SchemeRun(z=z_rows, stats=stats, solved=out)
+    return SchemeRun(z=z_rows, stats=stats, solved=out, ts=ts)
