@@ -46,9 +46,17 @@ def test_threads_split_the_starts_without_changing_their_steps():
     steps it takes alone and ends at the same state to round-off; bad counts are refused."""
     system = rigid_body(INERTIA, 0.1)
     starts = np.random.default_rng(4).normal(size=(7, 3))
-    t_end = np.linspace(5.0, 20.0, 7)  # one end time per start, kept with it in its chunk
+    # one end time per start, out of order: the starts are run ordered by end time, and each
+    # result must come back to its own start
+    t_end = np.linspace(5.0, 20.0, 7)[[3, 0, 6, 1, 5, 2, 4]]
     one = mp.integrate_ensemble(system, starts, t_end, threads=1)
     three = mp.integrate_ensemble(system, starts, t_end, threads=3)  # 3 + 3 + 1 padded to 3
+    np.testing.assert_array_equal(one["t_final"], t_end)
+    for i in (1, 2):
+        ref = solve_ivp(servo, (0, t_end[i]), starts[i], method="DOP853", rtol=1e-10,
+                        atol=1e-12)
+        assert one["evaluations"][i] == ref.nfev
+        np.testing.assert_allclose(one["z_final"][i], ref.y[:, -1], rtol=0, atol=1e-12)
     for k in ("steps", "rejected", "evaluations", "status", "t_final"):
         np.testing.assert_array_equal(three[k], one[k])
     np.testing.assert_allclose(three["z_final"], one["z_final"], rtol=0, atol=1e-12)
@@ -71,6 +79,46 @@ def test_refilled_slots_give_each_start_the_same_steps():
     np.testing.assert_array_equal(np.asarray(full["steps"]), np.asarray(two["steps"]))
     np.testing.assert_allclose(np.asarray(two["z_final"]), np.asarray(full["z_final"]),
                                rtol=0, atol=1e-13)
+
+
+def test_lockstep_lanes_and_the_queue_agree_on_steps_stops_and_records():
+    """A slot per start (lockstep, no queue: an ended lane is frozen) against two refilled
+    slots: the same steps, stops, saved states and per-lane records for every start."""
+    system = rigid_body(INERTIA, 0.1)
+    starts = np.random.default_rng(5).normal(size=(9, 3))
+
+    def stop(Z):
+        return jnp.abs(Z[2]) > 1.0
+
+    def monitor_init(Z):
+        return {"attempts": jnp.zeros(Z.shape[1], jnp.int32), "peak": jnp.abs(Z[0])}
+
+    def monitor(m, t_old, z_old, t_new, z_new, accepted):
+        return {"attempts": m["attempts"] + 1, "peak": jnp.maximum(m["peak"], jnp.abs(z_new[0]))}
+
+    def run(slots, times):
+        grid = jnp.asarray(np.broadcast_to(times, (len(starts), len(times))))
+        out = jax.jit(lambda Z: solve_ensemble(
+            system_field(system), Z, grid, rtol=1e-10, atol=1e-12, stop=stop, monitor=monitor,
+            monitor_init=monitor_init, slots=slots))(jnp.asarray(starts.T))
+        return jax.tree_util.tree_map(np.asarray, out)
+
+    for times in ([20.0], [2.0, 7.0, 20.0]):
+        lock, queue = run(None, times), run(2, times)
+        assert set(lock["status"]) == {0, 1}  # both endings are exercised
+        for k in ("steps", "rejected", "status", "t_final"):
+            np.testing.assert_array_equal(lock[k], queue[k])
+        np.testing.assert_array_equal(lock["monitor"]["attempts"], queue["monitor"]["attempts"])
+        # Round-off only: XLA rounds a batch of 9 lanes and one of 2 differently, and a lane
+        # passing near the free body's unstable axis amplifies it (up to 4e-8 here)
+        np.testing.assert_allclose(lock["monitor"]["peak"], queue["monitor"]["peak"], rtol=1e-6)
+        np.testing.assert_allclose(lock["z_final"], queue["z_final"], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(lock["zs"], queue["zs"], rtol=0, atol=1e-6)  # NaN alike
+        # a state is saved exactly where its start reached that time
+        reached = lock["t_final"][:, None] >= np.asarray(times)[None, :]
+        np.testing.assert_array_equal(np.isfinite(lock["zs"][..., 0]), reached)
+        np.testing.assert_allclose(lock["zs"][:, -1][reached[:, -1]],
+                                   lock["z_final"].T[reached[:, -1]], rtol=0, atol=0)
 
 
 def test_a_wrong_tableau_is_caught():

@@ -150,10 +150,12 @@ def solve_ensemble(
         state``, run after every attempt, let callers record first-passage times or the worst
         energy error without saving every step.
     slots:
-        Lanes integrated at once (default: all ``B``). With fewer slots than starts, a slot
-        whose start has finished takes the next start from the queue, so lanes do not idle
-        while the slowest start of the whole batch finishes (the lockstep cost of vmap).
-        Every start's arithmetic is the same whichever slot runs it.
+        Lanes integrated at once (default: all ``B``, in lockstep: an ended lane is frozen
+        until the last one ends, and the program, without a queue, compiles faster). With
+        fewer slots than starts, a slot whose start has finished takes the next start from
+        the queue, so lanes do not idle while the slowest start of the whole batch finishes
+        (the lockstep cost of vmap). Every start's arithmetic is the same whichever slot runs
+        it.
 
     Returns
     -------
@@ -184,28 +186,44 @@ def solve_ensemble(
         return jax.tree_util.tree_map(lambda a: a[..., idx], tree)
 
     izeros = jnp.zeros(S, dtype=jnp.int32)
-    first = jnp.arange(S)
-    out_init = {
-        "zs": jnp.full((n_starts, K, n), jnp.nan, dtype=dtype),
-        "t": jnp.zeros(n_starts, dtype), "z": jnp.full((n, n_starts), jnp.nan, dtype),
-        "steps": jnp.zeros(n_starts, jnp.int32), "rejected": jnp.zeros(n_starts, jnp.int32),
-        "status": jnp.full(n_starts, -1, jnp.int32), "monitor": mon_all,
-    }
+    # With a slot per start there is no queue: every lane keeps its own start, a lane that has
+    # ended is frozen by the masks below, and the carry itself is the result. The program then
+    # has no gather of the next starts and no scatter of the results per iteration (about a
+    # third less to compile); the arithmetic of each lane is the same either way.
+    queue = S < n_starts
+    if queue:
+        lanes = jnp.arange(S)
+        z_init, f_init, h_init = z0[:, lanes], f0_all[:, lanes], h0_all[lanes]
+        mon_init = None if mon_all is None else lanes_of(mon_all, lanes)
+    else:
+        lanes, z_init, f_init, h_init, mon_init = None, z0, f0_all, h0_all, mon_all
     init = {
-        "idx": first, "t": jnp.zeros(S, dtype), "z": z0[:, first], "f": f0_all[:, first],
-        "h": h0_all[first], "after_reject": jnp.zeros(S, bool), "k": izeros,
-        "active": jnp.ones(S, bool), "steps": izeros, "rejected": izeros,
-        "monitor": None if mon_all is None else lanes_of(mon_all, first),
-        "next": jnp.asarray(S, jnp.int32), "iteration": jnp.asarray(0, jnp.int32),
-        "out": out_init,
+        "idx": lanes, "t": jnp.zeros(S, dtype), "z": z_init, "f": f_init, "h": h_init,
+        "after_reject": jnp.zeros(S, bool), "k": izeros, "active": jnp.ones(S, bool),
+        "steps": izeros, "rejected": izeros, "status": jnp.full(S, -1, jnp.int32),
+        "monitor": mon_init, "next": jnp.asarray(S, jnp.int32),
+        "iteration": jnp.asarray(0, jnp.int32),
     }
+    if K > 1:  # with one time, the saved state is the final one (see the end)
+        init["zs"] = jnp.full((n_starts, K, n), jnp.nan, dtype=dtype)
+    if queue:
+        init["out"] = {
+            "t": jnp.zeros(n_starts, dtype), "z": jnp.full((n, n_starts), jnp.nan, dtype),
+            "steps": jnp.zeros(n_starts, jnp.int32), "rejected": jnp.zeros(n_starts, jnp.int32),
+            "status": jnp.full(n_starts, -1, jnp.int32), "monitor": mon_all,
+        }
 
     def cond(c: dict[str, Any]) -> jax.Array:
         return jnp.any(c["active"])
 
     def body(c: dict[str, Any]) -> dict[str, Any]:
         idx, t, z, f, h_abs, active = c["idx"], c["t"], c["z"], c["f"], c["h"], c["active"]
-        target = t_grid[idx, jnp.minimum(c["k"], K - 1)]
+        if K == 1:
+            target = t_end_all[idx] if queue else t_end_all
+        elif queue:
+            target = t_grid[idx, jnp.minimum(c["k"], K - 1)]
+        else:
+            target = jnp.take_along_axis(t_grid, jnp.minimum(c["k"], K - 1)[:, None], 1)[:, 0]
         min_step = 10 * jnp.abs(jnp.nextafter(t, jnp.inf) - t)
         h_abs = jnp.maximum(h_abs, min_step)
         hit = t + h_abs >= target
@@ -241,9 +259,6 @@ def solve_ensemble(
         t_new = jnp.where(hit, target, t + h)
         saved = accept & hit
         k_new = c["k"] + saved.astype(jnp.int32)
-        out = dict(c["out"])
-        out["zs"] = out["zs"].at[jnp.where(saved, idx, n_starts), c["k"]].set(
-            z_new.T, mode="drop")
         stopped = accept & (stop(z_new) if stop is not None else False)
         finished = accept & (k_new >= K)
         steps = c["steps"] + active.astype(jnp.int32)
@@ -259,14 +274,30 @@ def solve_ensemble(
         mon = c["monitor"]
         if monitor is not None:
             mon = monitor(mon, t, z, t_acc, z_acc, accept)
+            if not queue:  # an ended lane's record is its result: it no longer changes
+                mon = jax.tree_util.tree_map(lambda a, b: jnp.where(active, a, b), mon,
+                                             c["monitor"])
         ended = active & (status >= 0)
+        state = {
+            "idx": idx, "t": t_acc, "z": z_acc, "f": jnp.where(accept, f_new, f),
+            "h": h_next, "after_reject": jnp.where(active, reject, c["after_reject"]),
+            "k": k_new, "active": active & ~ended, "steps": steps, "rejected": rejected,
+            "status": jnp.where(active, status, c["status"]), "monitor": mon,
+            "next": c["next"], "iteration": c["iteration"] + 1,
+        }
+        if K > 1:
+            lane = idx if queue else jnp.arange(S)
+            state["zs"] = c["zs"].at[jnp.where(saved, lane, n_starts), c["k"]].set(
+                z_new.T, mode="drop")
+        if not queue:
+            return state
         # the starts that ended hand in their results ...
         where_to = jnp.where(ended, idx, n_starts)
-        out["t"] = out["t"].at[where_to].set(t_acc, mode="drop")
+        out = dict(c["out"])
+        for name, value in (("t", t_acc), ("steps", steps), ("rejected", rejected),
+                            ("status", status)):
+            out[name] = out[name].at[where_to].set(value, mode="drop")
         out["z"] = out["z"].at[:, where_to].set(z_acc, mode="drop")
-        out["steps"] = out["steps"].at[where_to].set(steps, mode="drop")
-        out["rejected"] = out["rejected"].at[where_to].set(rejected, mode="drop")
-        out["status"] = out["status"].at[where_to].set(status, mode="drop")
         if mon is not None:
             out["monitor"] = jax.tree_util.tree_map(
                 lambda o, m: o.at[..., where_to].set(m, mode="drop"), out["monitor"], mon)
@@ -274,34 +305,35 @@ def solve_ensemble(
         new = c["next"] + jnp.cumsum(ended, dtype=jnp.int32) - 1
         take = ended & (new < n_starts)
         new_c = jnp.minimum(new, n_starts - 1)
-        idx = jnp.where(take, new_c, idx)
         zero = jnp.zeros_like(t)
-        state = {
-            "idx": idx,
+        state.update({
+            "idx": jnp.where(take, new_c, idx),
             "t": jnp.where(take, zero, t_acc),
             "z": jnp.where(take, z0[:, new_c], z_acc),
-            "f": jnp.where(take, f0_all[:, new_c], jnp.where(accept, f_new, f)),
+            "f": jnp.where(take, f0_all[:, new_c], state["f"]),
             "h": jnp.where(take, h0_all[new_c], h_next),
-            "after_reject": jnp.where(take, False, jnp.where(active, reject,
-                                                              c["after_reject"])),
+            "after_reject": jnp.where(take, False, state["after_reject"]),
             "k": jnp.where(take, 0, k_new),
             "active": jnp.where(ended, take, active),
             "steps": jnp.where(take, 0, steps),
             "rejected": jnp.where(take, 0, rejected),
             "next": c["next"] + jnp.sum(ended, dtype=jnp.int32),
-            "iteration": c["iteration"] + 1,
             "out": out,
-        }
+        })
         if mon is not None:
             fresh = lanes_of(mon_all, new_c)
-            mon = jax.tree_util.tree_map(lambda a, b: jnp.where(take, a, b), fresh, mon)
-        state["monitor"] = mon
+            state["monitor"] = jax.tree_util.tree_map(lambda a, b: jnp.where(take, a, b),
+                                                      fresh, mon)
         return state
 
     final = jax.lax.while_loop(cond, body, init)
-    out = final["out"]
+    out = final["out"] if queue else final
+    if K > 1:
+        zs = final["zs"]
+    else:  # a start's state at its end time (exactly t_final there), NaN where not reached
+        zs = jnp.where(out["t"] == t_end_all, out["z"], jnp.nan).T[:, None, :]
     return {
-        "zs": out["zs"], "t_final": out["t"], "z_final": out["z"],
+        "zs": zs, "t_final": out["t"], "z_final": out["z"],
         "steps": out["steps"], "rejected": out["rejected"],
         "accepted": out["steps"] - out["rejected"], "status": out["status"],
         "evaluations": 2 + n_stages * out["steps"], "monitor": out["monitor"],
@@ -337,6 +369,11 @@ def default_slots(n_starts: int) -> int:
         return min(n_starts, 1024)
     return n_starts
 
+
+#: Most starts per thread run as lockstep groups (above: one queue per thread). Measured on
+#: benchmarks/bench_ensemble.py, 2 cores: lockstep groups compile in about 0.25 s less and run
+#: about 25 % slower, so they win up to about 10^4 starts per thread.
+LOCKSTEP_MAX = 16_384
 
 #: Fewest starts per thread worth a thread of their own (each runs its own slots and queue).
 MIN_STARTS_PER_THREAD = 512
@@ -391,9 +428,11 @@ def integrate_ensemble(
     rtol, atol:
         Tolerances (``atol`` default ``rtol * 1e-2``).
     threads:
-        Threads running equal chunks of the starts at once (default :func:`default_threads`).
-        Every start takes the same steps whatever the chunk; its state agrees to round-off
-        (XLA may round a batch's elementwise kernels differently for another batch size).
+        Threads taking equal batches of the starts in turn (default :func:`default_threads`):
+        lockstep groups of about a thousand lanes, or, above :data:`LOCKSTEP_MAX` starts per
+        thread, one batch per thread through a refilling queue. Every start takes the same
+        steps whatever its batch; its state agrees to round-off (XLA may round a batch's
+        elementwise kernels differently for another batch size).
 
     Returns
     -------
@@ -422,12 +461,24 @@ def integrate_ensemble(
     atol = rtol * 1e-2 if atol is None else float(atol)
     names = ("z_final", "t_final", "steps", "accepted", "rejected", "evaluations", "status")
 
-    # equal chunks (the last start repeated to fill the last one): one program for all
-    size = -(-n_starts // threads)
-    fill = np.r_[np.arange(n_starts), np.full(size * threads - n_starts, n_starts - 1)]
-    Z0 = np.asarray(z0)[fill].T.reshape(z0.shape[1], threads, size).transpose(1, 0, 2)
-    grids = t_end[fill].reshape(threads, size, 1)
-    slots = default_slots(size)
+    # Equal batches (the last start repeated to fill them): one compiled program for all, the
+    # threads taking the batches in turn. Up to LOCKSTEP_MAX starts per thread, a batch is a
+    # group of default_slots lanes run in lockstep, without a queue (see solve_ensemble): less
+    # to compile. Above, each thread runs one batch through its slots with the queue, whose
+    # refilled slots do not wait for the slowest start of a group: a faster run. The starts are
+    # ordered by end time, then by the size of the state (a rough guess of how fast it moves),
+    # so that a group's lanes tend to end at about the same step; no start's arithmetic
+    # depends on the batch it is in.
+    per_thread = -(-n_starts // threads)
+    if per_thread > LOCKSTEP_MAX:
+        n_batches, batch, slots = threads, per_thread, default_slots(per_thread)
+    else:
+        n_batches = -(-n_starts // (default_slots(n_starts) * threads)) * threads
+        batch, slots = -(-n_starts // n_batches), None
+    order = np.lexsort((np.linalg.norm(np.asarray(z0), axis=1), t_end))
+    fill = np.r_[order, np.full(n_batches * batch - n_starts, order[-1])]
+    Z0 = np.asarray(z0)[fill].reshape(n_batches, batch, -1).transpose(0, 2, 1)
+    grids = t_end[fill].reshape(n_batches, batch, 1)
 
     def program(sys_: Any, Z0: jax.Array, grid: jax.Array) -> tuple:
         out = solve_ensemble(system_field(sys_), Z0, grid, rtol=rtol, atol=atol,
@@ -438,18 +489,20 @@ def integrate_ensemble(
         "ensemble-dop853", program, system, Z0[0], grids[0],
         key={"rtol": rtol, "atol": atol, "max_steps": max_steps, "slots": slots})
 
-    def chunk(i: int) -> list[np.ndarray]:
+    def one(i: int) -> list[np.ndarray]:
         return [np.asarray(a) for a in run(*system_args, jnp.asarray(Z0[i]),
                                            jnp.asarray(grids[i]))]
 
     if threads == 1:
-        parts = [chunk(0)]
+        parts = [one(i) for i in range(n_batches)]
     else:
         from concurrent.futures import ThreadPoolExecutor
 
         with ThreadPoolExecutor(threads) as pool:
-            parts = list(pool.map(chunk, range(threads)))
-    out = {k: np.concatenate([p[j] for p in parts], axis=-1)[..., :n_starts]
+            parts = list(pool.map(one, range(n_batches)))
+    back = np.empty(n_starts, dtype=int)
+    back[order] = np.arange(n_starts)
+    out = {k: np.concatenate([p[j] for p in parts], axis=-1)[..., back]
            for j, k in enumerate(names)}
     out["z_final"] = out["z_final"].T
     bad = np.flatnonzero(out["status"] != 0)
