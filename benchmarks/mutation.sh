@@ -5,6 +5,7 @@
 #   benchmarks/mutation.sh system brackets # only these
 #   benchmarks/mutation.sh --tally         # only print the table of what has been run so far
 #   benchmarks/mutation.sh --check NAME tests/test_x.py   # one mutant against the current tests
+#   benchmarks/mutation.sh --sample 25 checks zoo   # 25 mutants of each, drawn at random (seed 0)
 #
 # Not part of CI or of the test suite: it runs the selected test files once per mutant and takes
 # hours for the whole list on two cores. Configuration (files to mutate, test files, forkserver
@@ -25,7 +26,7 @@ export XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_thread
 unset PYTHONPATH  # mutmut imports the mutated copy under mutants/src, never src/
 
 MODULES=(system brackets operators checks probes
-         integrators.methods integrators.discrete_gradient
+         integrators.methods integrators.discrete_gradient integrators.dg_solver
          zoo landau.kernel landau.entropy landau.step)
 
 tally() {
@@ -72,6 +73,33 @@ fi
 
 if [[ "${1:-}" == "--tally" ]]; then
     shift
+    tally "${@:-${MODULES[@]}}"
+    exit 0
+fi
+
+if [[ "${1:-}" == "--sample" ]]; then
+    # benchmarks/mutation.sh --sample K MODULE...: K mutants of each module drawn at random
+    # (seed 0, so a rerun draws the same ones and resumes), for modules whose thousands of
+    # mutants take longer than a session: the score is then killed / sampled
+    k=$2
+    shift 2
+    # mutmut writes the mutants (the .meta files) on its first run; generate them if missing
+    [[ -d mutants/src ]] || "$MUTMUT" run "metriplectic.none.*" > /dev/null 2>&1 || true
+    for mod in "${@:-${MODULES[@]}}"; do
+        echo "== metriplectic.$mod: $k mutants drawn"
+        mapfile -t names < <("$PY" - "$mod" "$k" <<'PYEOF'
+import json, pathlib, random, sys
+mod, k = sys.argv[1], int(sys.argv[2])
+keys = sorted(key for meta in pathlib.Path("mutants/src").glob("metriplectic/**/*.py.meta")
+              for key in json.loads(meta.read_text())["exit_code_by_key"]
+              if (name := key.split(".x_")[0].split(".xǁ")[0]) == f"metriplectic.{mod}"
+              or name.startswith(f"metriplectic.{mod}."))
+print("\n".join(random.Random(0).sample(keys, min(k, len(keys)))))
+PYEOF
+)
+        nice -n 15 "$MUTMUT" run --max-children 1 "${names[@]}" > "mutants/run-$mod.log" 2>&1 || true
+        tail -n 3 "mutants/run-$mod.log"
+    done
     tally "${@:-${MODULES[@]}}"
     exit 0
 fi

@@ -30,6 +30,8 @@ EPS = float(np.finfo(float).eps)
 ROUNDOFF = 1e-12
 ROUNDOFF_FACTOR = 10.0
 MARK = re.compile(r"^<!-- table: ([\w.-]+) -->\s*$")
+#: A fresh cell that was not recomputed (a shorter run than the table's): not compared.
+NOT_RECOMPUTED = "(not recomputed)"
 
 
 # ----------------------------------------------------------------------------- formatting
@@ -382,6 +384,53 @@ def vlasov_damping(fits: dict | None = None) -> list[str | None]:
     return lines
 
 
+#: The Landau table's runs: bkw2d, discrete gradient, dt 0.01 to t = 5 (500 steps), the
+#: defaults of benchmarks/bench_landau.py (whose timings of the same runs are printed apart).
+LANDAU_NS = (20, 30, 40)
+LANDAU_HEADER = ("| n | N | l2_error t=1 | l2_error t=5 | f_log_f t=1 | f_log_f t=5 | "
+                 "max energy error | max momentum error | Newton/step | GMRES products/step |")
+
+
+def landau_cells(n: int, t_end: float = 5.0) -> dict[str, str]:
+    """The Landau table's cells of one run to ``t_end``: all of them for the table's t = 5, and
+    for a shorter run (at least to t = 1) only those of t = 1."""
+    from metriplectic.landau.driver import setup, simulate
+
+    r = simulate(setup("bkw2d", n), "discrete-gradient", 0.01, t_end,
+                 int(round(t_end)) + 1).to_json()
+    t = np.asarray(r["t"])
+    i1 = int(np.argmin(np.abs(t - 1.0)))
+    cells = {"n": str(n), "N": str(r["particles"]),
+             "l2_error t=1": _short_e2(r["l2_error"][i1]), "f_log_f t=1": f"{r['f_log_f'][i1]:.6f}"}
+    if t_end >= 5.0:
+        st = r["stats"]
+        cells.update({"l2_error t=5": _short_e2(r["l2_error"][-1]),
+                      "f_log_f t=5": f"{r['f_log_f'][-1]:.6f}",
+                      "max energy error": _short_e(max(r["energy_error"])),
+                      "max momentum error": _short_e(max(r["momentum_error"])),
+                      "Newton/step": f"{st['newton_mean']:.2f}",
+                      "GMRES products/step": f"{st['gmres_mean']:.1f}"})
+    return cells
+
+
+def _short_e2(x: float) -> str:
+    return f"{x:.2e}".replace("e-0", "e-")
+
+
+def landau_bkw2d(runs: dict[int, dict[str, str]] | None = None) -> list[str | None]:
+    """The table from :func:`landau_cells` of every n of :data:`LANDAU_NS` (default: run them
+    all, some ten minutes); an n not in ``runs`` gives a ``None`` line, a cell not in its
+    dict :data:`NOT_RECOMPUTED` (neither is compared)."""
+    runs = {n: landau_cells(n) for n in LANDAU_NS} if runs is None else runs
+    names = [c.strip() for c in LANDAU_HEADER.strip("|").split("|")]
+    lines: list[str | None] = _table(names, [])
+    for n in LANDAU_NS:
+        cells = runs.get(n)
+        lines.append(None if cells is None else _table(
+            names, [[cells.get(k, NOT_RECOMPUTED) for k in names]])[2])
+    return lines
+
+
 TABLES: dict[str, Callable[[], list[str]]] = {
     "friction-oscillator": lambda: _friction("friction-oscillator"),
     "friction-pendulum": lambda: _friction("friction-pendulum"),
@@ -404,6 +453,7 @@ TABLES: dict[str, Callable[[], list[str]]] = {
     "control-damper": _control_table("damper"),
     "control-linear-rate": _control_table("linear_rate"),
     "vlasov-damping": vlasov_damping,
+    "landau-bkw2d": landau_bkw2d,
 }
 
 
@@ -423,7 +473,8 @@ COMPARED_IN: dict[str, str] = {"checks-probe": "tests/test_probes.py",
                                "control-noise": "tests/test_control.py",
                                "control-damper": "tests/test_control.py",
                                "control-linear-rate": "tests/test_control.py",
-                               "vlasov-damping": "tests/test_vlasov.py"}
+                               "vlasov-damping": "tests/test_vlasov.py",
+                               "landau-bkw2d": "tests/test_landau.py"}
 
 
 # ----------------------------------------------------------------------------- pages
@@ -532,8 +583,8 @@ def compare(printed: list[str], fresh: list[str | None]) -> list[str]:
             problems.append(f"row {i}: {len(pr)} cells printed, {len(fr)} computed")
             continue
         for j, (pc, fc) in enumerate(zip(pr, fr)):
-            if i == 1:
-                continue  # the rule line
+            if i == 1 or fc == NOT_RECOMPUTED:
+                continue  # the rule line, or a cell not recomputed
             (pt, pn), (ft, fn) = _numbers(pc), _numbers(fc)
             if pt != ft or len(pn) != len(fn) or not all(map(numbers_agree, pn, fn)):
                 problems.append(f"row {i}, column {j}: printed {pc!r}, computed {fc!r}")

@@ -350,3 +350,21 @@ def test_landau_system_negative_control_broken_metric():
     rows = {r.axiom: r for r in report.rows}
     assert rows["G symmetric"].passed and rows["G semi-definite"].passed
     assert not rows["H null for G"].passed
+
+
+def test_docs_bkw2d_table_row_is_this_computation():
+    """docs/landau.md's bkw2d table (``python docs/tables.py landau-bkw2d``, 500 steps at
+    n = 20, 30, 40: minutes): the first row's t = 1 cells, recomputed by the first 100 steps of
+    the same fixed-step run."""
+    from conftest import docs_tables
+
+    tables = docs_tables()
+    cells = tables.landau_cells(tables.LANDAU_NS[0], t_end=1.0)
+    fresh = tables.landau_bkw2d({tables.LANDAU_NS[0]: cells})
+    assert sum(line is not None for line in fresh) == 3  # header, rule and the row
+    problems = tables.check("landau-bkw2d", fresh)
+    assert not problems, "\n".join(problems)
+    # the control: a value off in its last printed digit is caught
+    stale = dict(cells, **{"f_log_f t=1": f"{float(cells['f_log_f t=1']) + 2e-6:.6f}"})
+    assert tables.compare(tables.printed("landau-bkw2d")[1],
+                          tables.landau_bkw2d({tables.LANDAU_NS[0]: stale}))
