@@ -80,7 +80,7 @@ fi
 if [[ "${1:-}" == "--sample" ]]; then
     # benchmarks/mutation.sh --sample K MODULE...: K mutants of each module drawn at random
     # (seed 0, so a rerun draws the same ones and resumes), for modules whose thousands of
-    # mutants take longer than a session: the score is then killed / sampled
+    # mutants take longer than a session: the score is then killed / run
     k=$2
     shift 2
     # mutmut writes the mutants (the .meta files) on its first run; generate them if missing
@@ -94,11 +94,19 @@ keys = sorted(key for meta in pathlib.Path("mutants/src").glob("metriplectic/**/
               for key in json.loads(meta.read_text())["exit_code_by_key"]
               if (name := key.split(".x_")[0].split(".xǁ")[0]) == f"metriplectic.{mod}"
               or name.startswith(f"metriplectic.{mod}."))
-print("\n".join(random.Random(0).sample(keys, min(k, len(keys)))))
+done = {key for meta in pathlib.Path("mutants/src").glob("metriplectic/**/*.py.meta")
+        for key, code in json.loads(meta.read_text())["exit_code_by_key"].items()
+        if code is not None}
+# the first K of one seeded permutation: a larger K adds mutants to a smaller one's; those
+# with a result already are not run again (the tally counts every mutant with a result)
+drawn = random.Random(0).sample(keys, len(keys))[:k]
+print("\n".join(key for key in drawn if key not in done))
 PYEOF
 )
-        nice -n 15 "$MUTMUT" run --max-children 1 "${names[@]}" > "mutants/run-$mod.log" 2>&1 || true
-        tail -n 3 "mutants/run-$mod.log"
+        if (( ${#names[@]} )); then
+            nice -n 15 "$MUTMUT" run --max-children 1 "${names[@]}" > "mutants/run-$mod.log" 2>&1 || true
+            tail -n 3 "mutants/run-$mod.log"
+        fi
     done
     tally "${@:-${MODULES[@]}}"
     exit 0

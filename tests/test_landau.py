@@ -76,6 +76,19 @@ def test_moment_path_equals_pair_sum(rng, d):
         pair).max()
 
 
+@pytest.mark.parametrize("d", [2, 3])
+def test_moment_path_centres_each_component_on_its_own_mean(rng, d):
+    """A drift of opposite signs per component (mean (30, -30, 0)): centring by the mean of
+    each component keeps the moment path at round-off; a shift that is not the mean vector
+    (e.g. the mean of all components together, here 0) loses digits to the drift."""
+    v, w = random_state(rng, 300, d)
+    v = v + np.array([30.0, -30.0, 0.0][:d])
+    u = rng.normal(size=v.shape) * w[:, None]
+    pair = np.asarray(apply_metric(v, u, w, 1 / 16, 0.0, moments=False))
+    mom = np.asarray(moment_apply(v, u, w, 1 / 16))
+    assert np.abs(mom - pair).max() <= 50 * EPS * np.abs(pair).max()
+
+
 @pytest.mark.parametrize("d,gamma", [(2, 0.0), (2, -3.0), (3, 0.0), (3, -3.0)])
 def test_dense_metric_symmetric_psd_degenerate(rng, d, gamma):
     N = 200 // d
