@@ -36,3 +36,11 @@ def test_component_names_are_listed_only_when_given():
     named = _report(names=("q", "p", "s")).format_table().splitlines()[0]
     assert ": 3 components ['q', 'p', 's'], " in named
     assert _report(passed=(True, True)).format_table().splitlines()[-1] == "all axioms pass"
+
+
+def test_report_json_holds_plain_floats():
+    report = StructureReport(_report().rows, states=np.arange(6).reshape(2, 3), dim=3)
+    d = report.to_dict()
+    assert d["states"] == [[0.0, 1.0, 2.0], [3.0, 4.0, 5.0]]
+    assert all(type(x) is float for row in d["states"] for x in row)  # JSON numbers as floats
+    assert d["failed"] == ["casimir"] and d["n_samples"] == 2 and d["dim"] == 3
