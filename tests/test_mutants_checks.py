@@ -44,3 +44,15 @@ def test_report_json_holds_plain_floats():
     assert d["states"] == [[0.0, 1.0, 2.0], [3.0, 4.0, 5.0]]
     assert all(type(x) is float for row in d["states"] for x in row)  # JSON numbers as floats
     assert d["failed"] == ["casimir"] and d["n_samples"] == 2 and d["dim"] == 3
+
+
+def test_probe_count_must_be_an_integer_of_at_least_two():
+    import pytest
+
+    from metriplectic import check_structure
+    from metriplectic.zoo.rigid_body import rigid_body
+
+    system = rigid_body([10.0, 5.0, 1.0], 0.1)
+    for bad in (2.5, True, 1):
+        with pytest.raises(ValueError, match="n_probes: expected an integer >= 2"):
+            check_structure(system, n_probes=bad)
