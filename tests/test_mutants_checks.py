@@ -56,3 +56,15 @@ def test_probe_count_must_be_an_integer_of_at_least_two():
     for bad in (2.5, True, 1):
         with pytest.raises(ValueError, match="n_probes: expected an integer >= 2"):
             check_structure(system, n_probes=bad)
+
+
+def test_lowest_eigenvalue_ratio_of_non_finite_row_norms_is_nan():
+    """A sample whose metric rows overflowed has no ratio: NaN (the check reports it as a
+    failure), not an exception, and no eigenproblem is attempted."""
+    from metriplectic.probes import lowest_eigenvalue_ratio
+    from metriplectic.zoo.rigid_body import rigid_body
+
+    system = rigid_body([10.0, 5.0, 1.0], 0.1)
+    z = np.array([0.1, 1.0, 0.1])
+    assert np.isnan(lowest_eigenvalue_ratio(system, z, np.array([1.0, np.inf, 1.0]), 0))
+    assert lowest_eigenvalue_ratio(system, z, np.zeros(3), 0) == 0.0  # a zero metric
