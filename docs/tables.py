@@ -232,8 +232,9 @@ EULER_RUN = {"rtol": 1e-12, "atol": 1e-12, "gimbal_tol": 1e-12, "n_save": 600}
 GIMBAL_EPS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
 
 
-def _short_e(x: float) -> str:
-    return _e(x).replace("e-0", "e-")
+def _short_e(x: float, digits: int = 1) -> str:
+    """``x`` in e-notation without the exponent's leading zero: 7.5e-8, 7.53e-2."""
+    return f"{x:.{digits}e}".replace("e-0", "e-")
 
 
 def _euler_eq20_energy() -> list[str]:
@@ -401,20 +402,17 @@ def landau_cells(n: int, t_end: float = 5.0) -> dict[str, str]:
     t = np.asarray(r["t"])
     i1 = int(np.argmin(np.abs(t - 1.0)))
     cells = {"n": str(n), "N": str(r["particles"]),
-             "l2_error t=1": _short_e2(r["l2_error"][i1]), "f_log_f t=1": f"{r['f_log_f'][i1]:.6f}"}
+             "l2_error t=1": _short_e(r["l2_error"][i1], 2),
+             "f_log_f t=1": f"{r['f_log_f'][i1]:.6f}"}
     if t_end >= 5.0:
         st = r["stats"]
-        cells.update({"l2_error t=5": _short_e2(r["l2_error"][-1]),
+        cells.update({"l2_error t=5": _short_e(r["l2_error"][-1], 2),
                       "f_log_f t=5": f"{r['f_log_f'][-1]:.6f}",
                       "max energy error": _short_e(max(r["energy_error"])),
                       "max momentum error": _short_e(max(r["momentum_error"])),
                       "Newton/step": f"{st['newton_mean']:.2f}",
                       "GMRES products/step": f"{st['gmres_mean']:.1f}"})
     return cells
-
-
-def _short_e2(x: float) -> str:
-    return f"{x:.2e}".replace("e-0", "e-")
 
 
 def landau_bkw2d(runs: dict[int, dict[str, str]] | None = None) -> list[str | None]:
