@@ -33,7 +33,8 @@ def test_declared_order_is_reached(name):
 
 def test_one_compilation_serves_every_fixed_step(program_cache):
     """dt is an input of the compiled solve: the runs of an order study compile once, while a
-    changed number of saved rows compiles anew (the control)."""
+    number of saved rows in another bucket (2 rows, then 3, padded to 4) compiles anew (the
+    control)."""
     system = rigid_body(I, 0.1)
 
     def run(dt, n_save=1):

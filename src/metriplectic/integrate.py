@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._jax import enable_x64
-from .integrators._driver import DEFAULT_ATOL, DEFAULT_RTOL, _Plan, _solve, _Solved
+from .integrators._driver import DEFAULT_ATOL, DEFAULT_RTOL, _Plan, _solve, _Solved, bucket
 from .integrators.methods import Method, get_method
 from .system import MetriplecticSystem
 from .trajectory import Trajectory
@@ -423,26 +423,32 @@ def _integrate_diffrax(
         raise ValueError(f"max_steps: expected a positive integer; got {max_steps!r}")
     ts = _save_times(t0, t_end, n_save)
     event = options["event"]
-    plan = _Plan(kind="diffrax", method=info.name, max_steps=int(max_steps), event=event,
+    max_steps = int(max_steps)
+    # the step limit of the program is a bucket (nearby limits share it), the caller's limit is
+    # checked below; the tolerances and the step are inputs of the program: one compilation
+    # serves every rtol, atol, dt, t_end and (within a bucket of rows) n_save of a study
+    plan = _Plan(kind="diffrax", method=info.name, max_steps=bucket(max_steps), event=event,
                  observables=options["observables"], save_states=options["save_states"],
                  progress=options["progress"], info=info if solver_obj is None else None,
-                 solver=solver_obj, rtol=rtol, atol=atol, adaptive=adaptive,
-                 has_dt0=dt is not None)
-    # the step is an input of the program: one compilation serves every dt of a study
-    solved = _solve(system, z0, ts, plan, dyn=() if dt is None else (np.float64(dt),))
-    if np.any(solved.failed):
-        idx = int(np.argmax(np.atleast_1d(solved.failed)))
+                 solver=solver_obj, adaptive=adaptive, has_dt0=dt is not None)
+    dyn = (np.float64(rtol), np.float64(atol)) + (() if dt is None else (np.float64(dt),))
+    solved = _solve(system, z0, ts, plan, dyn=dyn)
+    steps_made = np.atleast_1d(solved.steps)
+    over = steps_made > max_steps  # would have stopped at the caller's limit
+    failed = np.atleast_1d(solved.failed) | over
+    if np.any(failed):
+        idx = int(np.argmax(failed))
         t_stop = float(np.atleast_1d(solved.t_final)[idx])
-        steps = int(np.atleast_1d(solved.steps)[idx])
+        steps = int(steps_made[idx])
         hint = (
             f"increase max_steps (now {max_steps}), loosen rtol, or use an implicit method "
             "(kvaerno5) if the system is stiff"
             if adaptive else "reduce dt (the fixed step was too large for this method)"
         )
-        raise IntegrationError(
-            f"{info.name} stopped at t={t_stop:.6g} before t_end={t_end:.6g} after {steps} steps"
-            f" (initial condition {idx}): {hint}"
-        )
+        where = (f"needed more than max_steps = {max_steps} steps to reach t_end={t_end:.6g}"
+                 if over[idx] else
+                 f"stopped at t={t_stop:.6g} before t_end={t_end:.6g} after {steps} steps")
+        raise IntegrationError(f"{info.name} {where} (initial condition {idx}): {hint}")
     times, series, z_end = _cut_rows(solved, ts, event is not None, t_end, z0.ndim == 2,
                                      drop_last=True)
     out_stats: dict[str, Any] = {

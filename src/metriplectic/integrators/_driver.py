@@ -35,7 +35,7 @@ from .methods import Method
 
 enable_x64()
 
-__all__ = ["DEFAULT_ATOL", "DEFAULT_RTOL"]
+__all__ = ["DEFAULT_ATOL", "DEFAULT_RTOL", "bucket"]
 
 #: Default tolerances for the adaptive solvers. Chosen so that the default 8th-order method keeps
 #: the global error of the paper's servo-motor below 1e-9 and its energy error below 1e-10 over a
@@ -43,6 +43,19 @@ __all__ = ["DEFAULT_ATOL", "DEFAULT_RTOL"]
 #: tolerance. 1e-12 was rejected: it let the energy drift to 1.2e-10 in 100 time units.
 DEFAULT_RTOL = 1e-13
 DEFAULT_ATOL = 1e-13
+
+
+def bucket(n: int) -> int:
+    """The smallest power of two not below ``n`` (at least 1).
+
+    The sizes baked into a compiled solve are rounded up to these buckets: the number of saved
+    rows (the save grid is padded with copies of its last time, the extra rows cut on the host)
+    and diffrax's ``max_steps`` (the caller's limit is then checked on the host), so that runs of
+    nearby sizes share one program. Powers of two bound the padding below a factor two of the
+    rows asked for; finer buckets were rejected because every bucket is a compilation.
+    """
+    n = max(1, int(n))
+    return 1 << (n - 1).bit_length()
 
 
 def _rhs(t: Any, z: jax.Array, system: MetriplecticSystem) -> jax.Array:
@@ -63,7 +76,7 @@ class _Plan(NamedTuple):
 
     kind: str  # "diffrax" or "discrete-gradient"
     method: str  # the method's name (the key of a diffrax solver given as an object)
-    max_steps: int
+    max_steps: int  # diffrax's loop bound: a bucket (see :func:`bucket`), the limit is the host's
     event: Callable | None = None
     observables: tuple[tuple[str, Callable], ...] = ()
     save_states: bool = True
@@ -71,10 +84,8 @@ class _Plan(NamedTuple):
     # diffrax solvers
     info: Method | None = None
     solver: Any = None  # a diffrax solver instance given by the caller, else None
-    rtol: float = DEFAULT_RTOL
-    atol: float = DEFAULT_ATOL
     adaptive: bool = True
-    has_dt0: bool = False  # an initial (or fixed) step given: the program's input ``dyn[0]``
+    has_dt0: bool = False  # an initial (or fixed) step given: the program's input ``dyn[2]``
     # the discrete-gradient scheme
     linear: Any = None
     enforce: bool = True
@@ -89,8 +100,7 @@ class _Plan(NamedTuple):
             "save_states": self.save_states, "progress": self.progress,
         }
         if self.kind == "diffrax":
-            key.update(rtol=self.rtol, atol=self.atol, adaptive=self.adaptive,
-                       has_dt0=self.has_dt0,
+            key.update(adaptive=self.adaptive, has_dt0=self.has_dt0,
                        solver=None if self.solver is None else _cache.identity(self.solver))
         else:
             # a Picard preconditioner is a function: keyed by its code, as the system's are
@@ -116,7 +126,12 @@ class _Solved(NamedTuple):
 
 
 def _build_solver(plan: _Plan, dyn: tuple) -> tuple[Any, Any, Any]:
-    """(solver, step-size controller, dt0) inside the traced program."""
+    """(solver, step-size controller, dt0) inside the traced program.
+
+    ``dyn``: the scheme's ``(dt, newton_tol, max_newton)``, or a diffrax method's
+    ``(rtol, atol)`` and, when one is given, ``dt0``: traced values, so that one program serves
+    every tolerance and step.
+    """
     import diffrax
 
     if plan.kind == "discrete-gradient":
@@ -126,16 +141,18 @@ def _build_solver(plan: _Plan, dyn: tuple) -> tuple[Any, Any, Any]:
         solver = DiscreteGradientSolver(dt=dt, newton_tol=tol, max_newton=max_newton,
                                         linear=plan.linear, enforce=plan.enforce)
         return solver, diffrax.ConstantStepSize(), dt
+    rtol, atol = dyn[0], dyn[1]
+    dt0 = dyn[2] if plan.has_dt0 else None
     if plan.solver is not None:
         solver = plan.solver
         if plan.adaptive:
-            controller = diffrax.PIDController(rtol=plan.rtol, atol=plan.atol)
+            controller = diffrax.PIDController(rtol=rtol, atol=atol)
         else:
             controller = diffrax.ConstantStepSize()
-        return solver, controller, dyn[0] if plan.has_dt0 else None
+        return solver, controller, dt0
     assert plan.info is not None
-    solver, controller = _solver_and_controller(plan.info, plan.rtol, plan.atol, plan.adaptive)
-    return solver, controller, dyn[0] if plan.has_dt0 else None
+    solver, controller = _solver_and_controller(plan.info, rtol, atol, plan.adaptive)
+    return solver, controller, dt0
 
 
 def _solve_impl(system: MetriplecticSystem, z0: jax.Array, ts: jax.Array, dyn: tuple,
@@ -218,7 +235,7 @@ _DG_COUNTERS = ("step", "iterations", "iterations_max", "krylov", "krylov_max", 
                 "fail_iterations")
 
 
-def _solver_and_controller(info: Method, rtol: float, atol: float, adaptive: bool) -> tuple:
+def _solver_and_controller(info: Method, rtol: Any, atol: Any, adaptive: bool) -> tuple:
     import diffrax
 
     assert info.solver is not None
@@ -246,11 +263,19 @@ def _solve(system: MetriplecticSystem, z0: np.ndarray, ts: np.ndarray, plan: _Pl
     parameters, ``z0``, ``ts``, ``dyn``) and is kept in the compiled-program cache: a repeated
     call (same system functions, shapes, method and options, in this process or a later one)
     loads the executable instead of importing diffrax, tracing and compiling; see
-    :mod:`metriplectic._cache`. Step sizes, step counts and save times are inputs, so one
-    program serves a whole convergence study; the number of saved rows is part of its shape.
+    :mod:`metriplectic._cache`. Step sizes, step counts, tolerances and save times are inputs,
+    so one program serves a whole convergence study; the number of saved rows is part of its
+    shape only through its :func:`bucket`: ``ts`` is padded with copies of its last time up to
+    the bucket, and the padded rows (each a copy of the state at ``ts[-1]``, or unset after an
+    event) are cut here, so the result has ``len(ts) + 1`` rows as if nothing were padded.
     """
     from .. import _cache
 
+    ts = np.asarray(ts, dtype=np.float64)
+    n_rows = ts.shape[0]
+    n_pad = bucket(n_rows) - n_rows
+    if n_pad:
+        ts = np.concatenate([ts, np.full(n_pad, ts[-1])])
     dynamic, static = eqx.partition(system, eqx.is_array)
     leaves, treedef = jax.tree_util.tree_flatten(dynamic)
     n_leaves = len(leaves)
@@ -275,6 +300,12 @@ def _solve(system: MetriplecticSystem, z0: np.ndarray, ts: np.ndarray, plan: _Pl
     out = [np.asarray(a) for a in _cache.compiled(name, build, args, key, local_key)(*args)]
     ts_out, failed, steps, accepted, rejected, t_final = out[:6]
     rest = out[6:]
+    n_series = 2 + int(plan.save_states) + len(plan.observables)
+    if n_pad:  # the rows asked for and the solve's last (the state at t1, or at an event)
+        axis = 1 if np.ndim(z0) == 2 else 0
+        keep = np.r_[0:n_rows, -1]
+        ts_out = np.take(ts_out, keep, axis=axis)
+        rest = [np.take(a, keep, axis=axis) for a in rest[:n_series]] + rest[n_series:]
     z = None
     if plan.save_states:
         z, rest = rest[0], rest[1:]
