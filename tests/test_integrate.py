@@ -160,3 +160,36 @@ def test_configured_discrete_gradient_objects():
         integrate(system, z0, 5.0, method=mp.DiscreteGradient(newton_tol=-1.0), dt=0.05)
     with pytest.raises(TypeError, match="^method: expected a method name"):
         integrate(system, z0, 5.0, method=3, dt=0.05)
+
+
+def test_simulate_solver_option(capsys):
+    """``metriplectic simulate --solver``: Picard and the default Newton solve the same
+    discrete-gradient equation (one motion to round-off, H exact); with an adaptive method, or
+    a name that is no solver, it is a one-line error (exit 2)."""
+    import json
+
+    from metriplectic.cli import main
+    from metriplectic.cli.simulate import SOLVER_CHOICES
+    from metriplectic.integrators.solvers import SOLVERS
+
+    assert SOLVER_CHOICES == ("auto", *SOLVERS)
+    base = ["simulate", "rigid-body", "--method", "discrete-gradient", "--t-end", "2",
+            "--dt", "0.1", "--n-save", "4", "--json"]
+    runs = {}
+    for name in ("auto", "picard"):
+        assert main(base + ["--solver", name]) == 0
+        runs[name] = json.loads(capsys.readouterr().out)
+    assert runs["picard"]["stats"]["solver"] == "picard"
+    assert runs["auto"]["stats"]["solver"] == "newton"
+    z_newton, z_picard = (np.asarray(runs[k]["state"]) for k in ("auto", "picard"))
+    assert np.abs(z_picard - z_newton).max() < 1e-12
+    H = np.asarray(runs["picard"]["energy"])
+    assert np.abs(H - H[0]).max() < 32 * np.finfo(float).eps * abs(H[0])
+    for bad in (["simulate", "rigid-body", "--t-end", "1", "--solver", "picard"],
+                base + ["--solver", "broyden"]):
+        try:
+            code = main(bad)
+        except SystemExit as exc:  # argparse's choices
+            code = exc.code
+        err = capsys.readouterr().err.strip()
+        assert code == 2 and len(err.splitlines()) == 1 and "--solver" in err, err

@@ -14,8 +14,10 @@ the system (its static fields and the code of its functions, including closures 
 file each function is defined in; see :func:`identity`), but not its labels (the system's name
 and description, the names of its components and axes: two systems that differ only there share
 one program); the shapes and dtypes of every input;
-and the method, tolerances and other options that are baked into the program. A changed
-library, system or option therefore never meets a stale program.
+and the method and other options that are baked into the program. A changed
+library, system or option therefore never meets a stale program. Tolerances, steps, end times
+and save grids are inputs of the integrators' programs, not part of their keys (the number of
+saved rows and the step limit enter only rounded up to a power of two).
 
 **Integrity.** Each file carries the digest of its payload; a file that is truncated, damaged
 or of another format is deleted and rebuilt without an error (deserialising a damaged
@@ -432,9 +434,9 @@ def compiled(name: str, build: Callable[[], Callable[..., tuple]], args: tuple[A
     ``build`` is called only on a miss (it may import diffrax and construct solvers); the
     program takes the flat tuple ``args`` of arrays and returns a flat tuple of arrays.
     ``key`` describes everything baked into the program that ``args`` does not carry (the
-    system's :func:`identity`, the method, the tolerances); it is combined with the library and
-    JAX versions and the shapes and dtypes of ``args``. It may be given as a function returning
-    it, called only when the program is not found by ``local_key``.
+    system's :func:`identity`, the method and its static options); it is combined with the
+    library and JAX versions and the shapes and dtypes of ``args``. It may be given as a
+    function returning it, called only when the program is not found by ``local_key``.
 
     ``local_key``, optional and hashable, finds a program already held in this process without
     computing ``key`` (as :func:`equinox.filter_jit` does: functions by identity, not by code),

@@ -9,7 +9,10 @@ saving ``n_save + 1`` equally spaced times from :math:`t_0` to :math:`t_\mathrm{
 (or chosen observables of the state instead of the states).
 
 One driver: every method is one :func:`diffrax.diffeqsolve` call, compiled once per system,
-shapes and options and kept in the compiled-program cache (:mod:`metriplectic._cache`). The
+shapes and options and kept in the compiled-program cache (:mod:`metriplectic._cache`).
+Tolerances, the step, the start and end times and the save grid are inputs of that program, so
+a second run with other values reuses it; the number of saved rows and ``max_steps`` are
+rounded up to powers of two inside it (the extra rows cut, the caller's limit checked). The
 Runge-Kutta solvers see the system as a plain vector field (the ``args`` of an
 :class:`diffrax.ODETerm`); the discrete-gradient scheme is the diffrax solver
 :class:`~metriplectic.integrators.dg_solver.DiscreteGradientSolver`, which receives the system

@@ -31,6 +31,9 @@ from ._common import (
 )
 
 _PROG = "metriplectic simulate"
+#: ``--solver``: "auto" and the names of metriplectic.integrators.solvers.SOLVERS (a test keeps
+#: them equal; written out so that the parser imports no JAX).
+SOLVER_CHOICES = ("auto", "newton", "newton-krylov", "picard")
 
 _EPILOG = """\
 your own system: NAME may be FILE.py:NAME, a MetriplecticSystem in your file or a function
@@ -74,6 +77,10 @@ def add_parser(sub: Any) -> None:
                    "to 1000)")
     p.add_argument("--max-steps", type=positive_int, default=None,
                    help="most steps an adaptive method may take over the run (default 1000000)")
+    p.add_argument("--solver", default=None, choices=SOLVER_CHOICES,
+                   help="nonlinear solver of each discrete-gradient step: auto (dense Newton up "
+                   "to 256 unknowns, Newton-Krylov above), newton, newton-krylov or picard "
+                   "(default auto; only with --method discrete-gradient)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="change a parameter of the example or of your system's params "
                    "(repeatable); vectors as a,b,c")
@@ -328,6 +335,12 @@ def run(args: argparse.Namespace) -> int:
     atol = opts["atol"] if opts["atol"] is not None else (
         target.atol if adaptive_default else None)
     extra = {} if opts["max_steps"] is None else {"max_steps": opts["max_steps"]}
+    if args.solver is not None:
+        if info.family != "discrete-gradient":
+            raise UsageError(f"--solver: only the discrete-gradient scheme takes a nonlinear "
+                             f"solver; {info.name} has its own (add --method discrete-gradient)")
+        if args.solver != "auto":
+            extra["solver"] = args.solver
     system, z0 = target.build(**overrides)
     if args.z0 is not None and not user:
         z0 = parse_state(args.z0, system)
@@ -392,7 +405,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _option_words(message: str) -> str:
     """Library parameter names in an error message as the options that set them."""
-    message = re.sub(r"^(t_end|dt|rtol|atol|n_save):", lambda m: "--" + m.group(1).replace(
+    message = re.sub(r"^(t_end|dt|rtol|atol|n_save|solver):", lambda m: "--" + m.group(1).replace(
         "_", "-") + ":", message)
     message = re.sub(r"(?<![-\w])max_steps\b", "--max-steps", message)
     return re.sub(r"loosen rtol\b", "loosen --rtol", message)

@@ -394,7 +394,7 @@ def solve(
         A :class:`~metriplectic.MetriplecticSystem`; it is passed to the compiled solve as an
         argument, so one compilation serves every parameter value, ``t0``, ``dt`` and Newton
         tolerance and iteration limit (it is keyed on the system's functions, the state shape,
-        the batch size, ``n_steps`` and ``save_every``, which size the saved rows).
+        the batch size and the number of saved rows rounded up to a power of two).
     z0:
         Initial state ``(n,)`` or a batch ``(B, n)`` (integrated in one vmapped call).
     t0, dt, n_steps, save_every:
