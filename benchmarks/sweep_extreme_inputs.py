@@ -22,7 +22,7 @@ the value in its first component. Each run is classified:
 
 ``--write`` records every run in docs/extreme_inputs.csv (with ``--only``, the rows of the
 commands run replace theirs) and the per-command counts and every *other* row in
-docs/testing.md (section "Extreme inputs"); tests/test_hardening.py checks that the record
+docs/testing.md (section "Extreme inputs"); tests/test_bad_input.py checks that the record
 covers every numeric option and has no *other*, and runs a representative subset in-process.
 """
 
@@ -40,7 +40,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs" / "testing.md"
 #: Every run's outcome (command, option, value, class, note): written by ``--write``, read by
-#: tests/test_hardening.py (every numeric option is there, and none ended in *other*).
+#: tests/test_bad_input.py (every numeric option is there, and none ended in *other*).
 RECORD = ROOT / "docs" / "extreme_inputs.csv"
 SECTION = "## Extreme inputs"
 

@@ -44,6 +44,21 @@ def pytest_xdist_auto_num_workers(config):
     return max(1, min(os.cpu_count() or 1, MAX_WORKERS))
 
 
+#: Test files of the longest total time, longest first (measured with ``--durations``). The
+#: workers take whole files (``--dist loadfile``) in collection order as they become free, so
+#: these are collected first: the long files start at once, side by side, and the many short
+#: ones fill in after them (longest-first scheduling), instead of a long file starting last.
+LONG_FILES = ("test_learn.py", "test_observables.py", "test_docs_tables.py",
+              "test_vlasov.py", "test_attractors_cli.py", "test_notebooks.py",
+              "test_landau.py", "test_control.py", "test_zoo_thermo.py",
+              "test_discrete_gradient.py", "test_figures.py", "test_fluids.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: k for k, name in enumerate(LONG_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: files stay whole
+
+
 _COMPILES: list[float] = []
 
 

@@ -20,37 +20,6 @@ def _run(capsys, *argv):
     return code, out, err
 
 
-@pytest.mark.parametrize(
-    ("argv", "culprit"),
-    [
-        (["pendulum"], "SYSTEM"),
-        (["lorenz", "--set", "rho=nan"], "rho"),
-        (["lorenz", "--set", "rho=inf"], "rho"),
-        (["lorenz", "--set", "nu=1"], "nu"),
-        (["lorenz", "--scan", "nu=1:2:3"], "nu"),
-        (["lorenz", "--scan", "rho=1:2"], "--scan"),
-        (["lorenz", "--poincare", "q=1"], "--poincare"),
-        (["lorenz", "--poincare", "z=nan"], "--poincare"),
-        (["lorenz", "--z0", "1", "2"], "--z0"),
-        (["van-der-pol", "--set", "mu=nan"], "mu"),
-        (["lorenz", "--z0", "1", "nan", "1"], "--z0"),
-        (["lorenz", "--t-end", "inf"], "--t-end"),
-        (["lorenz", "--dt", "nan"], "--dt"),
-        (["lorenz", "--transient", "nan"], "--transient"),
-        (["lorenz", "--scan", "rho=1:inf:3"], "--scan"),
-        (["lorenz", "--scan", "rho=1:2:3", "--chunk", "0"], "--chunk"),
-        (["lorenz", "--chunk", "2"], "--chunk"),
-        (["lorenz", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
-    ],
-)
-def test_bad_input_is_one_line_naming_the_culprit(capsys, tmp_path, argv, culprit):
-    out_file = tmp_path / "x.nc"
-    code, out, err = _run(capsys, *argv, "--out", str(out_file))
-    assert code == 2
-    assert err.count("\n") == 1 and culprit in err and "Traceback" not in err
-    assert not out_file.exists()
-
-
 def test_a_plane_never_crossed_exits_2_and_leaves_no_file(capsys, tmp_path):
     out_file = tmp_path / "x.nc"
     code, _, err = _run(capsys, "lorenz", "--poincare", "z=80", "--t-end", "8",

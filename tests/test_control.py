@@ -344,30 +344,6 @@ def test_cli_damper_is_matched_to_the_servo_peak(capsys):
     assert data["energy_drift"] < 0 and abs(m["servo_energy_drift"]) < 1e-10
 
 
-@pytest.mark.parametrize("args", [
-    ["control", "free-body"],
-    ["control", "rigid-body", "--noise", "0.1"],
-    ["control", "rigid-body", "--inertia-estimate", "1", "0", "1"],
-    ["control", "rigid-body", "--torque-limit", "0"],
-    ["control", "rigid-body", "--out", "x.txt"],
-    ["control", "rigid-body", "--out", ""],
-    ["control", "rigid-body", "--gain", "1e308", "--t-end", "1"],
-    ["control", "rigid-body", "--inertia", "1e-320", "5", "1", "--t-end", "1"],
-    ["control", "rigid-body", "--L0", "1e200", "0", "1", "--t-end", "1"],
-    ["control", "rigid-body", "--plot", "/dev/null/x", "--t-end", "1"],
-    ["control", "rigid-body", "--damping", "1"],
-    ["control", "rigid-body", "--L0", "0", "0", "0"],
-    ["control", "rigid-body", "--resume"],
-])
-def test_cli_bad_input_is_one_line_exit_2(args, capsys):
-    try:
-        code = main(args)
-    except SystemExit as exc:
-        code = exc.code
-    err = capsys.readouterr().err.strip()
-    assert code == 2 and len(err.splitlines()) == 1 and "Traceback" not in err
-
-
 def test_docs_control_tables_rows_are_this_computation():
     """Rows of docs/control.md's torque-limit and inertia-error tables, recomputed (the whole
     tables take a minute: ``python docs/tables.py control-torque-limit control-inertia-error``).

@@ -211,21 +211,3 @@ def test_cli_cycle_text_and_table(capsys):
     assert _run(["cycle", "rigid-body", "--table"]) == 0
     table = capsys.readouterr().out
     assert table.count("\n") == 8 and "saddle" in table
-
-
-@pytest.mark.parametrize(
-    "argv",
-    [
-        ["cycle", "rigid-body", "--inertia", "5", "0", "1"],
-        ["cycle", "rigid-body", "--inertia", "5", "-1", "1"],
-        ["cycle", "rigid-body", "--inertia", "5", "nan", "1"],
-        ["cycle", "rigid-body", "--omega", "0"],
-        ["cycle", "rigid-body", "--omega", "inf"],
-        ["cycle", "rigid-body", "--gain", "nan"],
-        ["cycle", "double-pendulum"],
-    ],
-)
-def test_cli_cycle_bad_input_exits_2_with_one_line(argv, capsys):
-    assert _run(argv) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "error" in err

@@ -643,3 +643,20 @@ def test_more_steps_than_one_run_makes_is_a_one_line_error() -> None:
     with pytest.raises(ValueError, match=r"^dt: 1073741825 steps of the fixed-step scheme, more "
                                          r"than the 1073741824 one run can make"):
         solve(servo_body(), L0, t0=0.0, dt=1e-9, n_steps=2**30 + 1)
+
+
+def test_cli_default_saving_divides_the_steps(capsys):
+    """`simulate --method discrete-gradient` saves every step of dt by default (t_end / dt
+    intervals), and integrate's default saving for a dt that does not divide t_end is dt."""
+    import json
+
+    from metriplectic.cli import main
+    from metriplectic.integrate import integrate
+    from metriplectic.zoo.rigid_body import rigid_body
+
+    assert main(["simulate", "rigid-body", "--method", "discrete-gradient", "--t-end", "50",
+                 "--dt", "0.1", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["t"]) == 501 and out["t"][-1] == 50.0
+    traj = integrate(rigid_body(), [0.1, 1.0, 0.1], 1.3, method="discrete-gradient", dt=0.1)
+    np.testing.assert_allclose(np.diff(traj.t), 0.1, rtol=1e-12)

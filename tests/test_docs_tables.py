@@ -37,8 +37,14 @@ def test_every_generator_has_its_table_and_every_mark_a_generator():
 
 HERE = [(n, p, lines) for n, p, lines in MARKED if n not in tables.COMPARED_IN]
 
+#: Tables whose fresh computation takes more than ~10 s (a 30 000-step discrete-gradient run of
+#: the thermoelastic pendulum): marked slow, `python docs/tables.py NAME` prints the same table.
+SLOW = {"thermoelastic-pendulum"}
 
-@pytest.mark.parametrize("name, page, printed", HERE,
+
+@pytest.mark.parametrize("name, page, printed",
+                         [pytest.param(*row, marks=[pytest.mark.slow] if row[0] in SLOW else [])
+                          for row in HERE],
                          ids=[f"{p.name}:{n}" for n, p, _ in HERE])
 def test_docs_table_matches_a_fresh_computation(name, page, printed):
     problems = tables.check(name)

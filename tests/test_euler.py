@@ -328,11 +328,8 @@ def test_cli_simulate_euler_json_carries_chi_p_and_mapped_L(capsys):
     assert float(np.max(np.abs(L - ref.z))) < 1e-8
 
 
-def test_cli_simulate_euler_gimbal_lock_and_bad_chi0(capsys):
+def test_cli_simulate_euler_reports_gimbal_lock(capsys):
     rc = cli.main(["simulate", "rigid-body", "--coordinates", "euler", "--chi0", "1", "0", "0",
                    "--L0", "1", "0", "0", "--t-end", "60", "--n-save", "600"])
     err = capsys.readouterr().err
     assert rc == 1 and "gimbal lock" in err and err.count("\n") == 1
-    rc = cli.main(["simulate", "rigid-body", "--coordinates", "euler", "--chi0", "0", "0", "0"])
-    err = capsys.readouterr().err
-    assert rc == 2 and "chi0" in err and err.count("\n") == 1

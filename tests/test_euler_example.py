@@ -119,26 +119,11 @@ def test_cli_name_and_coordinates_give_the_same_run(capsys):
     assert json.loads(capsys.readouterr().out) == by_name
 
 
-def test_cli_chart_edge_and_option_errors(capsys, tmp_path):
+def test_cli_chart_edge_is_one_line_naming_the_time(capsys):
     rc = cli.main(["simulate", "rigid-body-euler", "--chi0", "1", "0", "0", "--L0", "1", "0",
                    "0", "--t-end", "60", "--n-save", "600"])
     err = capsys.readouterr().err
     assert rc == 1 and "gimbal lock" in err and "t = 21.4159" in err and err.count("\n") == 1
-    for argv, message in (
-        (["simulate", "rigid-body", "--chi0", "1", "2", "3"], "--chi0: only with --coordinates"
-                                                              " euler"),
-        (["simulate", "conduction-chain", "--inertia", "1", "2", "3"], "--inertia: only for "
-                                                                       "rigid-body; use --set"),
-        (["simulate", "conduction-chain", "--coordinates", "euler"], "--coordinates: only for "
-                                                                     "rigid-body; use --set"),
-        (["simulate", "rigid-body-euler", "--set", "theta=1"], "theta"),
-        (["simulate", "rigid-body-euler", "--out", str(tmp_path / "x.nc"), "--resume"],
-         "not checkpointed"),
-        (["simulate", "rigid-body", "--resume"], "--resume: needs --out FILE.nc"),
-    ):
-        assert cli.main(argv) == 2, argv
-        err = capsys.readouterr().err
-        assert message in err and err.count("\n") == 1, err
 
 
 # ---------------------------------------------------------------------------- charts as data

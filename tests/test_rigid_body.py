@@ -126,31 +126,6 @@ def test_equilibria_cli_json(capsys):
     assert all(len(e["eigenvalues"]) == 3 for e in out["equilibria"])
 
 
-@pytest.mark.parametrize(
-    "args,needle",
-    [
-        (["--inertia", "0", "5", "1"], "--inertia"),
-        (["--inertia", "-1", "5", "1"], "--inertia"),
-        (["--inertia", "nan", "5", "1"], "--inertia"),
-        (["--inertia", "inf", "5", "1"], "--inertia"),
-        (["--L0", "0", "0", "0"], "L0"),
-        (["--gain", "nan"], "--gain"),
-        (["--gain", "inf"], "--gain"),
-        (["--t-end", "0"], "--t-end"),
-        (["--t-end", "-3"], "--t-end"),
-        (["--method", "rk4"], "method"),
-        (["--out", "x.txt", "--t-end", "1"], "out"),
-    ],
-)
-def test_bad_input_exits_2_with_one_line(args, needle, capsys, tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    with pytest.raises(SystemExit) as exc:
-        raise SystemExit(main(["simulate", "rigid-body", *args]))
-    assert exc.value.code == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and needle in err and "Traceback" not in err
-
-
 def test_first_crossing_interpolates_an_exponential_exactly():
     from metriplectic.reproduce import first_crossing
 

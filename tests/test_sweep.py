@@ -208,12 +208,6 @@ def test_cli_writes_netcdf_json_and_map(tmp_path, capsys):
             assert ds[var].dims == ("start",)
     assert (tmp_path / "sweep_map.png").stat().st_size > 10_000
     assert not (tmp_path / "s.nc.chunks").exists()  # cleaned up after a complete sweep
-    with pytest.raises(SystemExit) as exc:  # one or the other
-        main(["sweep", "rigid-body", "--starts", "4", "--grid", "3"])
-    assert exc.value.code == 2
-    assert main(["sweep", "friction-oscillator", "--starts", "4"]) == 2
-    assert main(["sweep", "rigid-body", "--starts", "4", "--out", str(tmp_path / "s.csv")]) == 2
-    assert "--out" in capsys.readouterr().err
 
 
 def test_interrupted_sweep_resumes_from_its_chunks(tmp_path, monkeypatch):

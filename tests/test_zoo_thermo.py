@@ -386,12 +386,3 @@ def test_cli_set_vector_value(capsys):
                  "--set", "q1=1.2,0.1"]) == 0
     out = json.loads(capsys.readouterr().out)
     np.testing.assert_allclose(out["state"][0][:2], [1.2, 0.1])
-
-
-def test_cli_set_unknown_key_is_a_one_line_error(capsys):
-    assert main(["simulate", "friction-oscillator", "--set", "nope=1"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "\n" not in err
-    assert "nope" in err
-    for key in ("gamma", "m", "k", "T", "q0", "p0", "S0"):
-        assert repr(key) in err

@@ -24,9 +24,10 @@ from collections.abc import Iterable
 from typing import Any, NoReturn
 
 __all__ = ["METHOD_NAMES", "ArgumentParser", "UsageError", "allow_negative_numbers",
-           "check_existing_out", "check_fixed_steps",
-           "check_out_dir", "check_out_file", "did_you_mean", "emit_json", "finite_float",
-           "method_help", "positive_float", "positive_int", "rtol_float", "seed_int"]
+           "check_existing_out", "check_fixed_steps", "check_out_dir", "check_out_file",
+           "check_resume", "did_you_mean", "emit_json", "finite_float", "method_help",
+           "natural_int", "nonnegative_float", "positive_float", "positive_int",
+           "report_already_complete", "rtol_float", "seed_int"]
 
 #: The integration methods of :data:`metriplectic.METHODS`, default first (kept here so that
 #: parsing needs no import of the integrators; tests/test_newcomer.py checks they agree).
@@ -132,6 +133,25 @@ def positive_float(text: str) -> float:
     v = finite_float(text)
     if v <= 0:
         raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
+def nonnegative_float(text: str) -> float:
+    """A finite number >= 0."""
+    v = finite_float(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return v
+
+
+def natural_int(text: str) -> int:
+    """An integer >= 0 (a count that may be zero)."""
+    try:
+        v = int(text)
+    except ValueError:
+        v = -1
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
     return v
 
 
@@ -268,3 +288,23 @@ def check_existing_out(path: str | None, command: str, *, resume: bool, force: b
     advice = "--force to overwrite it" if finished else \
         "--resume to continue it or --force to start afresh"
     raise UsageError(f"--out: {path!r} already holds a {state} run{by}; give {advice}")
+
+
+def check_resume(path: str | None, command: str, *, resume: bool, force: bool,
+                 what: str | None = None) -> bool:
+    """The ``--resume`` / ``--force`` rules of a long command, then :func:`check_existing_out`;
+    True when ``--resume`` finds the ``--out`` file finished.
+
+    ``--resume`` needs ``--out FILE.nc`` (``what`` says what that file is to the command; None:
+    the command checks it itself, later) and is refused together with ``--force``.
+    """
+    if resume and not path and what is not None:
+        raise UsageError(f"--resume: needs --out FILE.nc ({what})")
+    if resume and force:
+        raise UsageError("--force: not with --resume (resume keeps the file, force replaces it)")
+    return check_existing_out(path, command, resume=resume, force=force)
+
+
+def report_already_complete(command: str, path: str) -> None:
+    """The one stderr line of a ``--resume`` that finds its ``--out`` file finished."""
+    sys.stderr.write(f"metriplectic {command}: {path} is already complete; nothing to resume\n")

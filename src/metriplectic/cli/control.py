@@ -15,13 +15,16 @@ from typing import Any
 
 from ._common import (
     UsageError,
-    check_existing_out,
+    allow_negative_numbers,
     check_out_dir,
     check_out_file,
+    check_resume,
     emit_json,
     finite_float,
+    nonnegative_float,
     positive_float,
     positive_int,
+    report_already_complete,
     seed_int,
 )
 
@@ -29,13 +32,6 @@ __all__ = ["add_parser", "run"]
 
 _DEFAULT_INERTIA = (10.0, 5.0, 1.0)
 _DEFAULT_L0 = (0.1, 1.0, 0.1)
-
-
-def _nonneg_float(text: str) -> float:
-    v = finite_float(text)
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return v
 
 
 def add_parser(sub: Any) -> None:
@@ -62,12 +58,12 @@ def add_parser(sub: Any) -> None:
                    help="rescale the torque vector to |tau| <= TMAX")
     p.add_argument("--hold", type=positive_float, default=None, metavar="DT",
                    help="control period of a zero-order hold (default: continuous)")
-    p.add_argument("--noise", type=_nonneg_float, default=0.0, metavar="SIGMA",
+    p.add_argument("--noise", type=nonnegative_float, default=0.0, metavar="SIGMA",
                    help="standard deviation of the noise on each measured L component, one draw "
                    "per control period (needs --hold)")
     p.add_argument("--seed", type=seed_int, default=None, help="seed of the noise generator")
     p.add_argument("--controller", choices=("servo", "damper"), default="servo")
-    p.add_argument("--damping", type=_nonneg_float, default=None, metavar="C",
+    p.add_argument("--damping", type=nonnegative_float, default=None, metavar="C",
                    help="damper coefficient c (default: matched to the servo run's peak torque "
                    "at --gain)")
     p.add_argument("--t-end", type=positive_float, default=500.0, help="final time (default 500)")
@@ -82,6 +78,7 @@ def add_parser(sub: Any) -> None:
                    "and restarts)")
     p.add_argument("--plot", metavar="DIR", help="write the figure into the folder DIR: "
                    "control.png (L, torque and power, relative drifts, angle to the axis)")
+    allow_negative_numbers(p)  # let "--gain -1e-3" through
     p.set_defaults(func=run)
 
 
@@ -99,11 +96,8 @@ def _inputs(args: argparse.Namespace) -> dict[str, Any]:
     if args.damping is not None and args.controller != "damper":
         raise UsageError("--damping: only with --controller damper")
     check_out_file(args.out)  # before any work: empty, a directory, not .nc, unwritable
-    if args.resume and not args.out:
-        raise UsageError("--resume: needs --out FILE.nc (the run to continue)")
-    if args.resume and args.force:
-        raise UsageError("--force: not with --resume (resume keeps the file, force replaces it)")
-    finished = check_existing_out(args.out, "control", resume=args.resume, force=args.force)
+    finished = check_resume(args.out, "control", resume=args.resume, force=args.force,
+                            what="the run to continue")
     check_out_dir(args.plot, "--plot")
     gain = 0.1 if args.gain is None else float(args.gain)
     if args.controller == "damper" and args.damping is None and gain <= 0:
@@ -146,8 +140,7 @@ def run(args: argparse.Namespace) -> int:
     record = _run_record(args, inp)
     if inp["finished"]:
         res = _finished_run(args.out, record)
-        sys.stderr.write(f"metriplectic control: {args.out} is already complete; nothing to "
-                         f"resume\n")
+        report_already_complete("control", args.out)
         return _report(args, res, written=False)
     from ..control import match_damper, simulate_control
 

@@ -17,6 +17,7 @@ from ._common import (
     UsageError,
     check_out_dir,
     emit_json,
+    natural_int,
     positive_float,
     positive_int,
     seed_int,
@@ -37,16 +38,6 @@ def _nonnegative(text: str) -> float:
         v = float("nan")
     if not v >= 0 or v == float("inf"):
         raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
-    return v
-
-
-def _natural(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        v = -1
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
     return v
 
 
@@ -76,7 +67,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--depth", type=positive_int, default=2, help="hidden layers (default 2)")
     p.add_argument("--batch-size", type=positive_int, default=128, help="default 128")
     p.add_argument("--learning-rate", type=positive_float, default=1e-2, help="default 1e-2")
-    p.add_argument("--finetune-steps", type=_natural, default=600,
+    p.add_argument("--finetune-steps", type=natural_int, default=600,
                    help="Adam steps of trajectory matching after the derivative matching "
                    "(default 600; 0: none)")
     p.add_argument("--window", type=positive_int, default=10,

@@ -18,15 +18,16 @@ from ._common import (
     METHOD_NAMES,
     UsageError,
     allow_negative_numbers,
-    check_existing_out,
     check_out_dir,
     check_out_file,
+    check_resume,
     did_you_mean,
     emit_json,
     finite_float,
     method_help,
     positive_float,
     positive_int,
+    report_already_complete,
     rtol_float,
 )
 
@@ -284,9 +285,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_out_file(args.out, suffixes=(".nc", ".csv"))  # before any work, naming --out
     check_out_dir(args.plot, "--plot")
-    if args.resume and args.force:
-        raise UsageError("--force: not with --resume (resume keeps the file, force replaces it)")
-    finished = check_existing_out(args.out, "simulate", resume=args.resume, force=args.force)
+    finished = check_resume(args.out, "simulate", resume=args.resume, force=args.force)
     if (args.name is None) == (args.model is None):
         raise UsageError("NAME: give a built-in example (see `metriplectic examples`), "
                          "FILE.py:NAME or --model MODEL_DIR (exactly one)")
@@ -367,7 +366,7 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise UsageError(str(exc)) from None
     if finished:  # said once the file is known to be this run's (the record matched)
-        sys.stderr.write(f"{_PROG}: {args.out} is already complete; nothing to resume\n")
+        report_already_complete("simulate", args.out)
     written = [args.out] if args.out is not None and not finished else []
     if args.plot:
         written.append(str(_plot(traj, args.plot, _title(target, system, args))))

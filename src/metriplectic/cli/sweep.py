@@ -9,13 +9,15 @@ from typing import Any
 
 from ._common import (
     UsageError,
-    check_existing_out,
+    allow_negative_numbers,
     check_out_dir,
     check_out_file,
+    check_resume,
     emit_json,
     finite_float,
     positive_float,
     positive_int,
+    report_already_complete,
     rtol_float,
 )
 
@@ -61,6 +63,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--plot", metavar="DIR", help="write the figure into the folder DIR: "
                    "sweep_map.png and .svg (time to align against the start)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    allow_negative_numbers(p)  # let "--gain -1e-3" through
     p.set_defaults(func=run)
 
 
@@ -69,11 +72,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"NAME: only rigid-body can be swept; got {args.name!r}")
     check_out_file(args.out, "--out", (".nc",))  # before the run: bad paths fail at once
     check_out_dir(args.plot, "--plot")
-    if args.resume and not args.out:
-        raise UsageError("--resume: needs --out FILE.nc (the sweep to continue)")
-    if args.resume and args.force:
-        raise UsageError("--force: not with --resume (resume keeps the file, force replaces it)")
-    finished = check_existing_out(args.out, "sweep", resume=args.resume, force=args.force)
+    finished = check_resume(args.out, "sweep", resume=args.resume, force=args.force,
+                            what="the sweep to continue")
     chunks = Path(f"{args.out}.chunks") if args.out else None
     if chunks is not None and chunks.is_dir() and any(chunks.iterdir()) and not finished:
         if args.force:
@@ -115,8 +115,7 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--resume: {args.out!r} was written by a different sweep (differs "
                              f"in: {', '.join(differ) or 'L0'}); repeat its options or give "
                              "--force")
-        sys.stderr.write(f"metriplectic sweep: {args.out} is already complete; nothing to "
-                         "resume\n")
+        report_already_complete("sweep", args.out)
         _report(sw.summarize(old), args)
         return 0
     console = Console(stderr=True)

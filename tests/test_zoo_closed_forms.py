@@ -1,7 +1,7 @@
-"""Reference systems against closed forms, written to kill mutants of metriplectic.zoo.
+"""Reference systems against the closed forms of their docstrings.
 
-Each test states a formula of a zoo module's docstring at parameter values away from 1 (so
-that a swapped product and quotient, or a lost factor, changes the number)."""
+Each test states a formula of a zoo module's docstring at parameter values away from 1, so that
+a swapped product and quotient, or a lost factor, changes the number."""
 
 from __future__ import annotations
 
