@@ -48,9 +48,9 @@ def pytest_xdist_auto_num_workers(config):
 #: workers take whole files (``--dist loadfile``) in collection order as they become free, so
 #: these are collected first: the long files start at once, side by side, and the many short
 #: ones fill in after them (longest-first scheduling), instead of a long file starting last.
-LONG_FILES = ("test_learn.py", "test_observables.py", "test_docs_tables.py",
-              "test_vlasov.py", "test_attractors_cli.py", "test_notebooks.py",
-              "test_landau.py", "test_control.py", "test_zoo_thermo.py",
+LONG_FILES = ("test_observables.py", "test_learn.py", "test_docs_tables.py", "test_euler.py",
+              "test_euler_example.py", "test_vlasov.py", "test_attractors_cli.py",
+              "test_notebooks.py", "test_landau.py", "test_control.py", "test_zoo_thermo.py",
               "test_discrete_gradient.py", "test_figures.py", "test_fluids.py")
 
 

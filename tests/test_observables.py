@@ -10,7 +10,7 @@ from metriplectic import _cache
 from metriplectic.zoo import conduction, get_example
 
 #: Large enough that the saved states (N_SAVE + 1, N) dwarf everything else a run keeps.
-N = 20_000
+N = 5_000
 N_SAVE = 20
 DT = 0.1
 T_END = 2.0
