@@ -53,11 +53,13 @@ _INVALID_CHOICE = re.compile(r"invalid choice: '([^']*)' \(choose from (.*)\)$")
 
 class ArgumentParser(argparse.ArgumentParser):
     """argparse with a single-line error message (``prog: error: ...``) and exit code 2, no
-    abbreviated options, and "did you mean" for a near-miss option, command or choice."""
+    abbreviated options, "did you mean" for a near-miss option, command or choice, and
+    negative numbers with an exponent (``--gain -1e308``) read as values, not as options."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         kwargs.setdefault("allow_abbrev", False)
         super().__init__(*args, **kwargs)
+        allow_negative_numbers(self)
 
     def error(self, message: str) -> NoReturn:
         match = _INVALID_CHOICE.search(message)
