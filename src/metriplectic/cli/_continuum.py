@@ -94,7 +94,9 @@ class Setup:
     ``series``: ``{name: fn(z) -> ()}`` of the structured state (JAX), saved at every record;
     ``fields``: ``fn(states) -> {name: (T, n...)}`` of the saved structured states (NumPy);
     ``state_fields``: the state's own component names (stored, so that a resume is exact);
-    ``extra``: ``fn(t, series, fields) -> dict`` added to the report (fits, closed forms).
+    ``extra``: ``fn(t, series, fields) -> dict`` added to the report (fits, closed forms);
+    ``field_dims``: dims of the fields not on ``dims`` (a staggered velocity);
+    ``plot``: ``fn(report, states, folder)`` drawing ``field.png`` in place of the default.
     """
 
     system: Any
@@ -109,6 +111,8 @@ class Setup:
     solver: Any = None
     extra: Callable[..., dict[str, Any]] | None = None
     options: dict[str, Any] = field(default_factory=dict)
+    field_dims: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    plot: Callable[..., None] | None = None
 
 
 def check_common(args: argparse.Namespace, command: str, *, grid_default: int) -> bool:
@@ -207,7 +211,9 @@ def _dataset(setup: Setup, t: np.ndarray, states: dict[str, np.ndarray],
     data: dict[str, Any] = {}
     for name, arr in {**setup.fields(states), **states}.items():
         arr = np.asarray(arr)
-        if arr.ndim == 1 + len(setup.dims):
+        if name in setup.field_dims:
+            data[name] = (("t", *setup.field_dims[name]), arr)
+        elif arr.ndim == 1 + len(setup.dims):
             data[name] = (("t", *setup.dims), arr)
         else:  # a scalar component such as the bath entropy, shape (T, 1)
             data[name] = (("t", *(f"{name}_{i}" for i in range(arr.ndim - 1))), arr)
@@ -349,6 +355,9 @@ def _plots(setup: Setup, report: dict[str, Any], states: dict[str, np.ndarray],
     with atomic_path(out / "series.png") as tmp:
         fig.savefig(tmp, format="png", dpi=100)
     plt.close(fig)
+    if setup.plot is not None:
+        setup.plot(report, states, out)
+        return
     fields = setup.fields({k: v[-1:] for k, v in states.items()})
     name, arr = next(iter(fields.items()))
     fig, ax = plt.subplots(figsize=(5.5, 4.5))
@@ -390,4 +399,4 @@ def report_lines(report: dict[str, Any], names: tuple[str, ...]) -> str:
 def _params(system: Any) -> dict[str, float]:
     import numpy as np
 
-    return {k: float(np.asarray(v)) for k, v in system.params.items()}
+    return {k: float(np.asarray(v)) for k, v in system.params.items() if np.ndim(v) == 0}

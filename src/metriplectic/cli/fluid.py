@@ -6,7 +6,10 @@ r"""``metriplectic fluid PROBLEM``: the continuum fluids of :mod:`metriplectic.f
   the eigenvalues of the linearised discrete operator restricted to mode :math:`k`.
 * ``taylor-green``, ``turbulence``: 2D incompressible Navier-Stokes with a heat bath
   (:mod:`.fluids.ns2d`), state :math:`(\omega, S)`.
-* ``sod-box`` (1D Lagrangian gas between walls) is named but not available yet.
+* ``sod-box``: 1D Lagrangian Navier-Stokes-Fourier in a closed tube :math:`[0, 1]` with walls
+  (:mod:`.fluids.lagrangian1d`), Sod's data on ``--cells`` equal-width cells; reports the profile
+  at ``t_end`` against the exact Riemann solution (:mod:`.fluids.riemann`) and the entropy
+  against its maximum at the run's mass, volume and energy.
 """
 
 from __future__ import annotations
@@ -22,17 +25,20 @@ if TYPE_CHECKING:
     import numpy as np
 
 PROBLEMS = ("sound-wave", "relax", "taylor-green", "turbulence", "sod-box")
+#: The default step of sod-box (see cli/_sod.py).
+SOD_DT = 1e-4
 _1D = ("sound-wave", "relax")
 
 
 def add_parser(sub: Any) -> None:
     p = sub.add_parser(
         "fluid",
-        help="continuum fluids: 1D Navier-Stokes-Fourier, 2D Navier-Stokes with a heat bath",
+        help="continuum fluids: 1D Navier-Stokes-Fourier (periodic, or Lagrangian between "
+        "walls), 2D Navier-Stokes with a heat bath",
         description="Runs a continuum fluid through the metriplectic engine: the discrete "
         "gradient conserves the total energy to round-off and never lets the entropy fall. "
-        "PROBLEM: sound-wave, relax (1D compressible), taylor-green, turbulence (2D "
-        "incompressible); sod-box is not available yet.",
+        "PROBLEM: sound-wave, relax (1D compressible, periodic), sod-box (1D Lagrangian "
+        "between walls, Sod's shock tube), taylor-green, turbulence (2D incompressible).",
     )
     p.add_argument("problem", metavar="PROBLEM", help=", ".join(PROBLEMS))
     p.add_argument("--k", type=int, default=1, help="sound-wave / taylor-green wavenumber "
@@ -40,11 +46,13 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--amplitude", type=finite_float, default=1e-6,
                    help="sound-wave density amplitude A (default 1e-6)")
     p.add_argument("--seed", type=seed_int, default=0, help="turbulence: random seed (default 0)")
+    p.add_argument("--cells", type=int, default=None,
+                   help="sod-box: cells, even and >= 8 (default 800)")
     p.add_argument("--viscosity", type=finite_float, default=None,
-                   help="1D: mu (default 0.02; relax 0.1); 2D: nu (default 0.05; "
-                   "turbulence 0.01)")
+                   help="1D: mu (default 0.02; relax 0.1; sod-box 0.001); 2D: nu (default "
+                   "0.05; turbulence 0.01)")
     p.add_argument("--conductivity", type=finite_float, default=None,
-                   help="1D: kappa (default 0.02; relax 0.1)")
+                   help="1D: kappa (default 0.02; relax 0.1; sod-box 0.001)")
     p.add_argument("--gamma", type=finite_float, default=1.4, help="1D: adiabatic index "
                    "(default 1.4)")
     p.add_argument("--heat-capacity", type=finite_float, default=10.0,
@@ -61,6 +69,8 @@ _DEFAULTS: dict[str, dict[str, Any]] = {
               "save_every": 50},
     "taylor-green": {"viscosity": 0.05, "dt": 0.01, "t_end": 5.0, "save_every": 10},
     "turbulence": {"viscosity": 0.01, "dt": 0.01, "t_end": 20.0, "save_every": 50},
+    "sod-box": {"viscosity": 1e-3, "conductivity": 1e-3, "dt": SOD_DT, "t_end": 0.2,
+                "save_every": 100},
 }
 
 
@@ -69,23 +79,36 @@ def _validate(args: argparse.Namespace) -> bool:
         raise UsageError(f"PROBLEM: expected one of {', '.join(PROBLEMS)}, got "
                          f"{args.problem!r}{did_you_mean(args.problem, PROBLEMS)}")
     if args.problem == "sod-box":
-        raise UsageError("PROBLEM: sod-box (1D Lagrangian gas between walls) is not available "
-                         "yet; valid: " + ", ".join(PROBLEMS[:-1]))
+        _validate_cells(args)
+    elif args.cells is not None:
+        raise UsageError("--cells: only for sod-box (the other problems take --grid)")
     d = _DEFAULTS[args.problem]
     for name in ("viscosity", "conductivity", "dt", "t_end", "save_every"):
         if getattr(args, name) is None:
             setattr(args, name, d.get(name))
     positive_option(args.viscosity, "--viscosity", "viscosity")
-    if args.problem in _1D:
+    if args.problem in (*_1D, "sod-box"):
         positive_option(args.conductivity, "--conductivity", "conductivity")
         if not args.gamma > 1:
             raise UsageError(f"--gamma: expected an adiabatic index > 1, got {args.gamma}")
     elif args.conductivity is not None:
-        raise UsageError(f"--conductivity: only for the 1D problems ({', '.join(_1D)})")
+        raise UsageError(f"--conductivity: only for the 1D problems ({', '.join(_1D)}, "
+                         "sod-box)")
     positive_option(args.heat_capacity, "--heat-capacity", "heat capacity")
     if args.k < 1:
         raise UsageError(f"--k: expected a positive integer wavenumber, got {args.k}")
     return check_common(args, "fluid", grid_default=64 if args.problem in _1D else 128)
+
+
+def _validate_cells(args: argparse.Namespace) -> None:
+    if args.grid is not None:
+        raise UsageError("--grid: sod-box takes --cells (cells of the Lagrangian grid)")
+    if args.cells is None:
+        args.cells = 800
+    if args.cells < 8 or args.cells % 2:
+        raise UsageError(f"--cells: expected an even number of cells >= 8 (the interface on a "
+                         f"face), got {args.cells}")
+    args.grid = args.cells
 
 
 def _setup_1d(args: argparse.Namespace) -> Any:
@@ -232,7 +255,12 @@ def run(args: argparse.Namespace) -> int:
     finished = _validate(args)
     from ._continuum import continuum_run, report_lines
 
-    setup = _setup_1d(args) if args.problem in _1D else _setup_2d(args)
+    if args.problem == "sod-box":
+        from ._sod import setup_sod
+
+        setup = setup_sod(args)
+    else:
+        setup = _setup_1d(args) if args.problem in _1D else _setup_2d(args)
     report = continuum_run(setup, args, "fluid", args.problem)
     if finished:
         sys.stderr.write(f"metriplectic fluid: {args.out} is already complete; nothing to "
@@ -241,11 +269,15 @@ def run(args: argparse.Namespace) -> int:
         emit_json(report)
         return 0
     names = ("kinetic_energy", "internal_energy", "entropy") + (
-        ("mass", "momentum") if args.problem in _1D else ("enstrophy",))
+        ("mass", "momentum") if args.problem in (*_1D, "sod-box") else ("enstrophy",))
     sys.stdout.write(report_lines(report, names))
     if "fit" in report and report["fit"]["gamma"] is not None:
         f = report["fit"]
         sys.stdout.write(f"  fit gamma = {f['gamma']:+.6f}  omega = {f['omega']:.6f}\n")
+    if args.problem == "sod-box":
+        from ._sod import summary_lines
+
+        sys.stdout.write(summary_lines(report))
     for path in (args.out, args.plot):
         if path:
             sys.stdout.write(f"wrote {path}\n")
