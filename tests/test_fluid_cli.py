@@ -138,7 +138,7 @@ def test_alfven_wave_against_its_closed_form(tmp_path):
     (["fluid", "taylor-green", "--dt", "0.03", "--t-end", "1"], "--dt"),
     (["fluid", "taylor-green", "--save-every", "7"], "--save-every"),
     (["fluid", "taylor-green", "--devices", "64"], "--devices"),
-    (["fluid", "sod-box"], "not available yet"),
+    (["fluid", "sod-box", "--cells", "7"], "--cells"),
     (["fluid", "taylr-green"], "did you mean taylor-green"),
     (["mhd", "orszag-tang", "--resistivity", "0"], "--resistivity"),
     (["mhd", "alfven-wave", "--grid", "8", "--k", "3"], "--k"),

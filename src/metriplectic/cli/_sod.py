@@ -8,8 +8,9 @@ cell centres, the mean of the two face velocities, ``p``, ``T`` at ``t_end``), `
 by :func:`metriplectic.fluids.riemann.compare`, with their errors; ``valid`` false once a wave
 has reached a wall) and ``equilibrium`` (the maximum entropy at the run's mass, volume and
 energy and the deficit :math:`\mathcal S_\infty - \mathcal S(t_\mathrm{end})`), and the series
-``volume``. The defaults (800 cells, :math:`\mu = \kappa = 10^{-3}`, :math:`\Delta t = 10^{-4}`,
-:math:`t_\mathrm{end} = 0.2`) resolve the viscous shock over about ten cells.
+``volume``. The defaults (800 cells, :math:`\mu = \kappa = 10^{-3}`,
+:math:`\Delta t = 2.5\cdot10^{-4}`, :math:`t_\mathrm{end} = 0.2`) resolve the viscous shock
+over about ten cells.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ def setup_sod(args: argparse.Namespace) -> Any:
 
     from ..fluids import lagrangian1d as lg
     from ..fluids import riemann
-    from ._continuum import Setup
+    from ..integrators.solvers import Picard
+    from ._continuum import STATE_TOL, Setup
 
     n, gamma = args.cells, args.gamma
     m, z0 = lg.sod_box(n, gamma=gamma)
@@ -62,7 +64,10 @@ def setup_sod(args: argparse.Namespace) -> Any:
                                 "deficit": S_max - S,
                                 "relative_deficit": (S_max - S) / abs(S_max)}}
 
-    return Setup(system=system, z0=z0, dt=args.dt, t_end=args.t_end,
+    # Picard with the two diffusions solved exactly (tridiagonal), Anderson memory 3
+    solver = Picard(preconditioner=lg.diffusion_preconditioner, anderson=3,
+                    state_tol=STATE_TOL, extrapolate=True) if args.method == "dg" else None
+    return Setup(system=system, z0=z0, dt=args.dt, t_end=args.t_end, solver=solver,
                  save_every=args.save_every, series=series, fields=fields, dims=("x",),
                  state_fields=("tau", "u_face", "s"), extra=extra,
                  field_dims={"u_face": ("face",)},

@@ -26,7 +26,7 @@ if TYPE_CHECKING:
 
 PROBLEMS = ("sound-wave", "relax", "taylor-green", "turbulence", "sod-box")
 #: The default step of sod-box (see cli/_sod.py).
-SOD_DT = 1e-4
+SOD_DT = 2.5e-4
 _1D = ("sound-wave", "relax")
 
 

@@ -114,7 +114,8 @@ from ..operators import GradientMetric, Operator
 enable_x64()
 
 __all__ = [
-    "DEFAULTS", "cell_positions", "density", "diffusion_preconditioner", "energy", "entropy", "entropy_production",
+    "DEFAULTS", "cell_positions", "density", "diffusion_preconditioner", "energy", "entropy",
+    "entropy_production",
     "face_positions", "internal_energy", "kinetic_energy", "lagrangian1d_system", "mass",
     "max_entropy", "max_entropy_state", "metric_mv", "momentum", "poisson_mv", "pressure",
     "sod_box", "sod_masses", "state", "temperature", "volume", "wall_impulse",
@@ -335,7 +336,8 @@ def lagrangian1d_system(m: Any, *, gamma: float = DEFAULTS["gamma"], mu: float =
 
 def state(tau: Any, u: Any, s: Any) -> dict[str, jax.Array]:
     """A state dict from the three arrays."""
-    return {k: jnp.asarray(v, dtype=jnp.float64) for k, v in (("tau", tau), ("u_face", u), ("s", s))}
+    return {k: jnp.asarray(v, dtype=jnp.float64)
+            for k, v in (("tau", tau), ("u_face", u), ("s", s))}
 
 
 def sod_masses(n: int, rho_left: float = 1.0, rho_right: float = 0.125,

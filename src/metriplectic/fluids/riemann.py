@@ -27,7 +27,8 @@ flow is isentropic, :math:`p/\rho^\gamma` constant, and the Riemann invariant
 :math:`|u^* - u_K| = \tfrac{2}{\gamma-1}(c_K - c^*_K)` with
 :math:`c^*_K = c_K(p/p_K)^{(\gamma-1)/(2\gamma)}`. :math:`f(p) = f_L(p) + f_R(p) + u_R - u_L`
 is increasing and concave, so Newton's iteration converges (after at most one step from
-above, monotonically from below); its root is :math:`p^*`, and :math:`u^* = \tfrac12(u_L + u_R) + \tfrac12(f_R(p^*) - f_L(p^*))`.
+above, monotonically from below); its root is :math:`p^*`, and
+:math:`u^* = \tfrac12(u_L + u_R) + \tfrac12(f_R(p^*) - f_L(p^*))`.
 
 **Star densities and wave speeds.** Shock:
 :math:`\rho^*_K = \rho_K\,\frac{p^*/p_K + \beta}{\beta p^*/p_K + 1}`,
@@ -38,7 +39,8 @@ above, monotonically from below); its root is :math:`p^*`, and :math:`u^* = \tfr
 :math:`u^* \mp c^*_K`, and inside the left fan
 :math:`u = \tfrac{2}{\gamma+1}\big(c_L + \tfrac{\gamma-1}{2}u_L + \xi\big)`,
 :math:`c = \tfrac{2}{\gamma+1}c_L + \tfrac{\gamma-1}{\gamma+1}(u_L - \xi)` (from :math:`u - c = \xi`
-and the invariant), :math:`\rho = \rho_L(c/c_L)^{2/(\gamma-1)}`, :math:`p = p_L(c/c_L)^{2\gamma/(\gamma-1)}`
+and the invariant), :math:`\rho = \rho_L(c/c_L)^{2/(\gamma-1)}`,
+:math:`p = p_L(c/c_L)^{2\gamma/(\gamma-1)}`
 (mirror images on the right).
 
 The standard Sod problem (:data:`SOD`, :math:`\gamma = 1.4`) has a left rarefaction and a right
@@ -139,8 +141,8 @@ def solve(left: tuple[float, float, float] = SOD[0],
     # below the iterates increase monotonically to it
     z = (gamma - 1.0) / (2.0 * gamma)
     p = ((cl + cr - 0.5 * (gamma - 1.0) * du) / (cl / pl**z + cr / pr**z)) ** (1.0 / z)
-    it = 0
-    for it in range(1, max_iter + 1):
+    iterations = 0
+    for iterations in range(1, max_iter + 1):  # noqa: B007 (the count is reported)
         fl, dl = pressure_function(p, left, gamma)
         fr, dr = pressure_function(p, right, gamma)
         step = (fl + fr + du) / (dl + dr)
@@ -162,9 +164,10 @@ def solve(left: tuple[float, float, float] = SOD[0],
         return rho * (p / pk) ** (1.0 / gamma), "rarefaction"
 
     (rsl, wl), (rsr, wr) = rho_star(rl, pl), rho_star(rr, pr)
-    return RiemannSolution(left=left, right=right, gamma=gamma, p_star=p, u_star=u,  # type: ignore[arg-type]
+    return RiemannSolution(left=left, right=right, gamma=gamma,  # type: ignore[arg-type]
+                           p_star=p, u_star=u,
                            rho_star_left=rsl, rho_star_right=rsr, left_wave=wl, right_wave=wr,
-                           iterations=it)
+                           iterations=iterations)
 
 
 def sample(sol: RiemannSolution, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
