@@ -319,6 +319,21 @@ def test_sod_box_file(coarse):
     np.testing.assert_array_equal(ds["rho"].values[0], np.where(np.arange(100) < 50, 1, 0.125))
 
 
+def test_sod_box_resume_is_exact(coarse, tmp_path):
+    import xarray as xr
+
+    rep, out = coarse
+    with xr.open_dataset(out, engine="h5netcdf") as ds:
+        ds = ds.load()
+    part = tmp_path / "part.nc"
+    cut = ds.isel(t=slice(0, 3))
+    cut.attrs["complete"] = 0
+    cut.to_netcdf(part, engine="h5netcdf")
+    again = _run([*COARSE, "--out", str(part), "--resume"])
+    np.testing.assert_array_equal(again["energy"], rep["energy"])
+    np.testing.assert_array_equal(again["profile"]["p"], rep["profile"]["p"])
+
+
 @pytest.mark.slow
 def test_relaxes_to_the_maximum_entropy_box_state():
     # slow (1000 steps plus a compile); its number is printed by benchmarks/bench_fluid_sod.py

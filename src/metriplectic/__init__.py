@@ -40,6 +40,7 @@ if TYPE_CHECKING:  # the eager imports, for type checkers and readers
     )
     from .checks import StructureReport, check_structure
     from .control import ControlResult, simulate_control
+    from .fluids.lagrangian1d import lagrangian1d_system
     from .fluids.mhd2d import mhd2d_system
     from .fluids.ns2d import ns2d_system
     from .fluids.nsf1d import nsf1d_system
@@ -95,6 +96,7 @@ _EXPORTS: dict[str, str] = {
     "Trajectory": ".trajectory",
     "integrate_ensemble": "._ensemble",
     "load": "._load",
+    "lagrangian1d_system": ".fluids.lagrangian1d",
     "mhd2d_system": ".fluids.mhd2d",
     "ns2d_system": ".fluids.ns2d",
     "nsf1d_system": ".fluids.nsf1d",
@@ -133,6 +135,7 @@ __all__ = [
     "integrate_ensemble",
     "integrate_in_chart",
     "kulkarni_nomizu",
+    "lagrangian1d_system",
     "landau_system",
     "lie_poisson",
     "load",

@@ -19,7 +19,10 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-__all__ = ["setup_sod", "summary_lines"]
+__all__ = ["SOD_TOL", "setup_sod", "summary_lines"]
+
+#: The step's tolerance on the energy and entropy projections of the residual (2 eps).
+SOD_TOL = 2.0 * 2.220446049250313e-16
 
 
 def setup_sod(args: argparse.Namespace) -> Any:
@@ -64,8 +67,10 @@ def setup_sod(args: argparse.Namespace) -> Any:
                                 "deficit": S_max - S,
                                 "relative_deficit": (S_max - S) / abs(S_max)}}
 
-    # Picard with the two diffusions solved exactly (tridiagonal), Anderson memory 3
-    solver = Picard(preconditioner=lg.diffusion_preconditioner, anderson=3,
+    # Picard with the two diffusions solved exactly (tridiagonal), Anderson memory 3; energy and
+    # entropy held to 2 eps per step (|h.R|, |s.R|): at the engine's 8 eps the energy error grew
+    # by ~3 eps per step at 800 cells (1.2e-12 after 1600 steps), at 2 eps 3e-15 after 1600
+    solver = Picard(tol=SOD_TOL, preconditioner=lg.diffusion_preconditioner, anderson=3,
                     state_tol=STATE_TOL, extrapolate=True) if args.method == "dg" else None
     return Setup(system=system, z0=z0, dt=args.dt, t_end=args.t_end, solver=solver,
                  save_every=args.save_every, series=series, fields=fields, dims=("x",),
