@@ -452,7 +452,7 @@ KINDS: list[Kind] = [
     Kind("attractor", ("attractor",), _is_attractor, _attractor_views,
          "Lyapunov spectrum, section, periodic orbit or scan of an open system"),
     Kind("fluid", ("fluid",), lambda run: _is_continuum(run) and run.record["command"] ==
-         "fluid", _continuum_views, "continuum fluid on a periodic grid"),
+         "fluid", _continuum_views, "continuum fluid on a periodic grid or between walls"),
     Kind("mhd", ("mhd",), lambda run: _is_continuum(run) and run.record["command"] == "mhd",
          _continuum_views, "2-D incompressible MHD on a periodic grid"),
     Kind("learn", ("learn",), _is_learn, _learn_views,
