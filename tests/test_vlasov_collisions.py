@@ -229,9 +229,9 @@ def test_extrapolated_collision_step_conserves_and_raises_its_entropy():
     cell = jnp.asarray(np.arange(n) % cells, jnp.int32)
     mesh = col.entropy_mesh(float(jnp.max(jnp.abs(v))), 0.5, 0.8)
     assert isinstance(mesh, col.ExtrapolatedMesh)
-    v1, it, res = col.collision_step(v, w, cell, 0.1, 0.1, cells, dx, mesh, maxit=200,
-                                     memory=6)
-    assert float(res) < 1e-12
+    v1, info = col.collision_step(v, w, cell, 0.1, 0.1, cells, dx, mesh,
+                                  solver=col.collision_solver(memory=6, maxit=200))
+    assert int(info.status) == 1 and float(info.residual) < 1e-12  # converged (the engine's code)
     E0, E1 = float(jnp.sum(w * jnp.sum(v * v, 1))), float(jnp.sum(w * jnp.sum(v1 * v1, 1)))
     assert abs(E1 - E0) < 20 * EPS * E0
     dP = jax.ops.segment_sum(w[:, None] * (v1 - v), cell, num_segments=cells)
@@ -252,3 +252,47 @@ def test_extrapolated_reference_is_nearer_the_landau_mode():
     one = collisional_root(0.5, 0.1, degree=24, sigma2=0.5**2 / 4)
     assert abs(ext.imag / exact.imag - 1) < 0.02
     assert abs(one.imag / exact.imag - 1) > 0.05
+
+
+def test_collision_step_retries_in_halved_pieces_through_the_engine():
+    """A collision step too long for the fixed point to contract fails in the engine's Picard
+    iteration (the residual stops falling: an early, reported failure, not a silent inexact
+    step); the engine's substep retry then halves it until it converges, with energy and every
+    cell's momentum exact and the entropy raised; a short step needs one piece."""
+    n, cells, dx = 1200, 3, 1.0
+    _, v, _ = load_anisotropic(n, 1.0, 1.6, 0.4)
+    v = jnp.asarray(v)
+    w = jnp.full(n, cells * dx / n)
+    cell = jnp.asarray(np.arange(n) % cells, jnp.int32)
+    mesh = col.entropy_mesh(float(jnp.max(jnp.abs(v))), 0.6)
+    C, long = 0.5, 1.0
+    one = jax.jit(lambda dt: col.collision_step(v, w, cell, dt, C, cells, dx, mesh))
+    adv = jax.jit(lambda dt: col.collision_advance(v, w, cell, dt, C, cells, dx, mesh, 1, 4))
+    _, info = one(long)
+    assert int(info.status) == 0 and int(info.iterations) < col.collision_solver().max_iter
+    for dt, pieces in ((0.05, 1), (long, None)):
+        v1, info, used = adv(dt)
+        assert int(info.status) == 1, dt  # converged
+        if pieces is not None:
+            assert int(used) == pieces
+        else:
+            assert int(used) >= 2
+        E0, E1 = (float(jnp.sum(w * jnp.sum(u * u, 1))) for u in (v, v1))
+        assert abs(E1 - E0) < 20 * EPS * E0
+        dP = jax.ops.segment_sum(w[:, None] * (v1 - v), cell, num_segments=cells)
+        assert float(jnp.max(jnp.abs(dP))) < 1e-14
+        S0, S1 = (float(col.entropy(u, w, cell, cells, dx, mesh)) for u in (v, v1))
+        assert S1 > S0
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"least_squares": "qr"}, "^least_squares: expected 'svd' or 'gram'"),
+    ({"patience": 0}, "^patience: expected an integer >= 1"),
+    ({"patience": True}, "^patience: expected an integer >= 1"),
+])
+def test_collision_solver_options_are_checked(kw, match):
+    from metriplectic.integrators.solvers import Picard
+
+    with pytest.raises(ValueError, match=match):
+        Picard(**kw)
+    assert col.collision_solver().least_squares == "gram"

@@ -51,6 +51,10 @@ class VlasovDefaults:
     collision_substeps: int = 1  #: collision steps per time step (refined automatically)
     collision_refinements: int = 3  #: halvings of a collision step that does not converge
     anderson_memory: int = 6  #: Anderson acceleration of the collision fixed point
+    collision_maxit: int = 80  #: Picard sweeps of one collision step (at most)
+    #: the collision step's state tolerance, relative to max|v| (H and S held to 8 eps)
+    collision_state_tol: float = 1e-13
+    collision_patience: int = 4  #: sweeps without a smaller residual before a retry
     hamiltonian_maxit: int = 60  #: fixed-point sweeps of the implicit PIC step (at most)
     hermite_degree: int = 40  #: m + n of the Hermite basis of the collisional reference
 

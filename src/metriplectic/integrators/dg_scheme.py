@@ -54,6 +54,8 @@ _STAGNATION_FACTOR = 1.0e3
 _PICARD_RHO_MAX = 0.99
 #: Picard: non-shrinking increments below this multiple of the tolerance are the floor.
 _PICARD_STAGNATION = 16.0
+#: Picard, Anderson by the normal equations: the ridge, relative to the Gram matrix's trace.
+_GRAM_RIDGE = 1.0e-14
 #: Eisenstat-Walker forcing (choice 2): gamma and the largest forcing term.
 _EW_GAMMA = 0.9
 _ETA_MAX = 0.1
@@ -301,6 +303,8 @@ class _Linear(NamedTuple):
     preconditioner: Any = None  # Picard: M(z0, v, dt, params) ~ (dR/dz1)^-1 v, structured
     state_tol: float | None = None  # Picard: the state's tolerance when H and S are tested
     extrapolate: bool = False  # Picard: start from the last increments (_extrapolated_guess)
+    least_squares: str = "svd"  # Picard: Anderson's least squares, "svd" or "gram" (normal eq.)
+    patience: int | None = None  # Picard: fail after this many sweeps without a new best |R|
 
 
 def _forcing(k: jax.Array, rnorm: jax.Array, rnorm_prev: jax.Array, eta_prev: jax.Array,
@@ -453,8 +457,16 @@ def _picard_step(
     linear: _Linear,
     part: str = "full",
     guess: jax.Array | None = None,
+    residual_terms: Any = None,
+    invariants: tuple[jax.Array, jax.Array] | None = None,
 ) -> tuple[jax.Array, _StepInfo]:
     r"""Solve one implicit step by preconditioned fixed-point (Picard) iteration.
+
+    ``residual_terms``: ``None`` (the step equation of ``system``'s discrete field), or a
+    system's own discrete field given as ``x -> (R(x), size, h, s)`` (residual, the scale of
+    :math:`\Phi`, the discrete gradients of H and S at ``(z0, x)``, all flat), e.g. a
+    discrete gradient taken cell by cell; then ``guess`` is required and ``invariants`` gives
+    :math:`(|H(z_0)|, |\mathcal S(z_0)|)` for the energy mode (``linear.state_tol``).
 
     The iteration starts from ``guess`` when given (:func:`_extrapolated_guess`), else from the
     explicit Euler step :math:`z_0 + \Delta t\,f(z_0)`.
@@ -472,7 +484,10 @@ def _picard_step(
     2011): with :math:`f_k = g(x_k) - x_k` and the last :math:`m` differences
     :math:`\Delta F = [f_{i+1} - f_i]`, :math:`\Delta G = [g_{i+1} - g_i]`,
     :math:`x_{k+1} = g(x_k) - \Delta G\,\gamma`,
-    :math:`\gamma = \arg\min\|f_k - \Delta F\gamma\|_2` (memory :math:`O(m\,n)`).
+    :math:`\gamma = \arg\min\|f_k - \Delta F\gamma\|_2` (memory :math:`O(m\,n)`), by an SVD
+    of :math:`\Delta F` or, with ``linear.least_squares == "gram"``, by the normal equations
+    :math:`(\Delta F^T\Delta F + \epsilon_r\,\mathrm{tr}(\Delta F^T\Delta F))\gamma =
+    \Delta F^T f_k`, :math:`\epsilon_r = 10^{-14}` (squared conditioning, ten times cheaper).
 
     Stopping: a linearly converging iteration leaves an error :math:`\rho/(1-\rho)` times the
     last increment, :math:`\rho` the contraction factor, estimated as the ratio of the last two
@@ -499,6 +514,11 @@ def _picard_step(
     error, far above the round-off floor of large grids, where :math:`\|MR\|` stalls at
     :math:`10^{-13}`-:math:`10^{-12}` relative while :math:`\bar h\cdot R` is at
     :math:`10^{-19}`). No stagnation rule: a step that never passes fails.
+
+    With ``linear.patience`` :math:`= p`, a step fails as soon as :math:`\|R\|_\infty` has not
+    fallen below its smallest value for :math:`p` sweeps (an iteration that does not contract
+    at this step size, e.g. before a retry with smaller steps, :func:`_substepped`); Anderson
+    residuals are not monotone, so one rise is no reason to stop.
     """
     m = int(linear.anderson)
     precond = linear.preconditioner
@@ -506,7 +526,11 @@ def _picard_step(
     # energy mode: the state to ``state_tol``, H and S to ``tol`` (see the docstring)
     energy_mode = linear.state_tol is not None
 
+    own_terms = residual_terms
+
     def residual_terms(z1: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+        if own_terms is not None:
+            return own_terms(z1)
         phi, size, h, s = _discrete_field_terms(system, z0, z1, enforce, linear.dense_size,
                                                 part)
         return z1 - z0 - dt * phi, size, h, s
@@ -521,8 +545,11 @@ def _picard_step(
 
     z0_scale = jnp.max(jnp.abs(z0))
     if energy_mode:
-        H0 = jnp.abs(system.H(z0))
-        S0 = jnp.abs(system.S(z0))
+        if invariants is not None:
+            H0, S0 = (jnp.abs(jnp.asarray(a)) for a in invariants)
+        else:
+            H0 = jnp.abs(system.H(z0))
+            S0 = jnp.abs(system.S(z0))
         state_tol = jnp.asarray(linear.state_tol, dtype=jnp.float64)
 
     def floor_scale(z1: jax.Array, size: jax.Array) -> jax.Array:
@@ -530,10 +557,15 @@ def _picard_step(
         return jnp.maximum(scale, jnp.abs(dt) * size)
 
     def cond(carry: tuple) -> jax.Array:
-        return (carry[4] == _RUNNING) & (carry[0] < max_iter)
+        go = (carry[4] == _RUNNING) & (carry[0] < max_iter)
+        if linear.patience is not None:
+            # the residual has not fallen below its best for `patience` sweeps: the iteration
+            # does not contract at this step (a failure, reported as the iteration limit)
+            go = go & (carry[11] < linear.patience)
+        return go
 
     def body(carry: tuple) -> tuple:
-        k, x, _, prev, _, dF, dG, f_old, g_old, _ = carry
+        k, x, _, prev, _, dF, dG, f_old, g_old, _, best, since = carry
         r, size, h, s = residual_terms(x)
         f = -apply_M(r)
         g = x + f
@@ -542,14 +574,23 @@ def _picard_step(
             fresh = k >= 1
             dF = jnp.where(fresh, dF.at[col].set(f - f_old), dF)
             dG = jnp.where(fresh, dG.at[col].set(g - g_old), dG)
-            # min |f - dF^T gamma|; unfilled (zero) columns get zero weight from the
-            # minimum-norm least-squares solution
-            gamma = jnp.linalg.lstsq(dF.T, f)[0]
+            if linear.least_squares == "gram":
+                # the m x m normal equations, Tikhonov-guarded (unfilled zero rows get zero
+                # weight): O(m^2 n) flops, an SVD of the (n, m) history costs ten times more
+                A = dF @ dF.T
+                A = A + (_GRAM_RIDGE * jnp.trace(A) + 1e-300) * jnp.eye(m)
+                gamma = jnp.linalg.solve(A, dF @ f)
+            else:
+                # min |f - dF^T gamma|; unfilled (zero) columns get zero weight from the
+                # minimum-norm least-squares solution
+                gamma = jnp.linalg.lstsq(dF.T, f)[0]
             x_new = g - dG.T @ gamma
             x_new = jnp.where(jnp.all(jnp.isfinite(x_new)), x_new, g)
         else:
             x_new = g
         rnorm = jnp.max(jnp.abs(r))
+        since = jnp.where(rnorm < best, 0, since + 1)
+        best = jnp.minimum(best, rnorm)
         if energy_mode:
             # the iterate x itself is tested, through its residual: H(x) - H(z0) = h.R(x) and
             # S(x) - S(z0) = dt s.Phi + s.R(x) with s.Phi >= 0, so x is energy-exact and
@@ -566,7 +607,7 @@ def _picard_step(
             status = jnp.where(~finite, _NONFINITE,
                                jnp.where(converged, _CONVERGED, _RUNNING))
             x_next = jnp.where(converged, x, x_new)
-            return k + 1, x_next, dn, dn, status, dF, dG, f, g, rnorm
+            return k + 1, x_next, dn, dn, status, dF, dG, f, g, rnorm, best, since
         dn = jnp.max(jnp.abs(x_new - x))
         scale = floor_scale(x_new, size)
         finite = jnp.all(jnp.isfinite(x_new)) & jnp.isfinite(dn)
@@ -582,7 +623,7 @@ def _picard_step(
             _NONFINITE,
             jnp.where(converged, _CONVERGED, jnp.where(stagnated, _STAGNATED, _RUNNING)),
         )
-        return k + 1, x_new, dn, dn, status, dF, dG, f, g, rnorm
+        return k + 1, x_new, dn, dn, status, dF, dG, f, g, rnorm, best, since
 
     if guess is None:
         predictor = {"full": system.vector_field, "hamiltonian": system.hamiltonian_field,
@@ -591,8 +632,8 @@ def _picard_step(
     inf = jnp.asarray(jnp.inf)
     hist = jnp.zeros((max(m, 1), n)) if m > 0 else jnp.zeros((0, n))
     init = (jnp.asarray(0), guess, inf, inf, jnp.asarray(0), hist, hist, jnp.zeros(n),
-            jnp.zeros(n), inf)
-    k, z1, dn, _, status, _, _, _, _, rnorm = jax.lax.while_loop(cond, body, init)
+            jnp.zeros(n), inf, inf, jnp.asarray(0))
+    k, z1, dn, _, status, _, _, _, _, rnorm, _, _ = jax.lax.while_loop(cond, body, init)
     if energy_mode:
         # the accepted iterate's residual was measured: no further evaluation
         residual = rnorm
@@ -651,6 +692,60 @@ def _step(
                                infos[2].correction),
         krylov=sum(i.krylov for i in infos),
     )
+
+
+def _substepped(solve: Any, z0: jax.Array, dt: jax.Array, substeps: int, refinements: int
+                ) -> tuple[jax.Array, _StepInfo, jax.Array]:
+    r"""A step of length :math:`\Delta t` as :math:`n` steps of :math:`\Delta t/n`,
+    :math:`n = n_0 2^k`, retried from :math:`z_0` with :math:`k = 1, 2, \dots,` ``refinements``
+    while a piece does not converge (a contraction factor that degrades with the step, e.g.
+    :math:`\Delta t\,\|\partial\Phi/\partial z_1\|`, comes back below one at some
+    :math:`k`; an unconverged piece would break the exact energy balance).
+
+    ``solve(z, h) -> (z', _StepInfo)``: one step; ``substeps``: :math:`n_0`. :math:`n` is
+    traced, so one compiled step serves every level. Returns the state, a :class:`_StepInfo`
+    (iterations summed over every attempt; status, residual and correction of the last
+    attempt, its first failing piece if any) and the :math:`n` used.
+    """
+    ok_codes = (_CONVERGED, _STAGNATED)
+
+    def attempt(n: jax.Array) -> tuple:
+        def cond(c: tuple) -> jax.Array:
+            i, _, _, _, _, status = c
+            return (i < n) & ((status == ok_codes[0]) | (status == ok_codes[1]))
+
+        def body(c: tuple) -> tuple:
+            i, z, it, res, corr, status = c
+            z1, info = solve(z, dt / n)
+            ok = (info.status == _CONVERGED) | (info.status == _STAGNATED)
+            status = jnp.where(ok, jnp.where((status == _STAGNATED)
+                                             | (info.status == _STAGNATED), _STAGNATED,
+                                             _CONVERGED), info.status)
+            return (i + 1, z1, it + info.iterations, jnp.maximum(res, info.residual),
+                    jnp.maximum(corr, info.correction), status)
+
+        zero = jnp.zeros((), z0.dtype)
+        init = (jnp.asarray(0), z0, jnp.asarray(0), zero, zero, jnp.asarray(_CONVERGED))
+        _, z, it, res, corr, status = jax.lax.while_loop(cond, body, init)
+        return z, it, res, corr, status
+
+    def cond(c: tuple) -> jax.Array:
+        level, _, _, _, _, status, _ = c
+        return (level <= refinements) & (status != _CONVERGED) & (status != _STAGNATED)
+
+    def body(c: tuple) -> tuple:
+        level, _, _, _, _, _, total = c
+        z, it, res, corr, status = attempt(substeps * 2**level)
+        return level + 1, z, it, res, corr, status, total + it
+
+    # one attempt in the compiled program: the loop starts from a failed status
+    zero = jnp.zeros((), z0.dtype)
+    init = (jnp.asarray(0), z0, jnp.asarray(0), zero, zero, jnp.asarray(_RUNNING),
+            jnp.asarray(0))
+    level, z, _, res, corr, status, total = jax.lax.while_loop(cond, body, init)
+    info = _StepInfo(iterations=total, status=status, residual=res, correction=corr,
+                     krylov=jnp.asarray(0))
+    return z, info, substeps * 2 ** (level - 1)
 
 
 def _extrapolated_guess(system: MetriplecticSystem, z0: jax.Array, dt: jax.Array,

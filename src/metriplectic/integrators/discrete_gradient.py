@@ -524,7 +524,8 @@ class _Config(NamedTuple):
         if isinstance(solver, Picard):
             return _Linear("picard", dense_size=False, split=self.split,
                            anderson=solver.anderson, preconditioner=solver.preconditioner,
-                           state_tol=solver.state_tol, extrapolate=bool(solver.extrapolate))
+                           state_tol=solver.state_tol, extrapolate=bool(solver.extrapolate),
+                           least_squares=solver.least_squares, patience=solver.patience)
         if isinstance(solver, NewtonKrylov):
             return _Linear("gmres", restart=solver.restart, max_cycles=solver.max_cycles,
                            dense_size=False, split=self.split)

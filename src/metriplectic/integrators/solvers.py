@@ -124,6 +124,14 @@ class Picard:
     :math:`3z_0 - 3z_{-1} + z_{-2}` (error :math:`O(\Delta t^3)`, no evaluation), instead of
     the explicit Euler step (error :math:`O(\Delta t^2)`, one evaluation of the field); the
     first two steps of a solve use Euler. Not with ``split``.
+    ``least_squares``: how Anderson's small least-squares problem
+    :math:`\min_\gamma\|f - \Delta F\gamma\|` is solved: ``"svd"`` (the default, robust) or
+    ``"gram"``, the :math:`m\times m` normal equations with a ridge of :math:`10^{-14}` of their
+    trace (conditioning squared; ten times cheaper for :math:`n \sim 10^5`, where the SVD of the
+    :math:`(n, m)` history can cost as much as the field).
+    ``patience``: ``None`` (iterate up to ``max_iter``) or :math:`p`: a step fails as soon as
+    :math:`\|R\|_\infty` has not reached a new minimum for :math:`p` sweeps (a step size at
+    which the iteration does not contract fails early instead of after ``max_iter`` sweeps).
     """
 
     tol: float | None = None
@@ -132,6 +140,8 @@ class Picard:
     anderson: int = 0
     state_tol: float | None = None
     extrapolate: bool = False
+    least_squares: str = "svd"
+    patience: int | None = None
 
     name = "picard"
 
@@ -144,6 +154,11 @@ class Picard:
                 _tol(self.state_tol)
             except ValueError as exc:
                 raise ValueError(str(exc).replace("tol:", "state_tol:", 1)) from None
+        if self.patience is not None:
+            _count("patience", self.patience, 1)
+        if self.least_squares not in ("svd", "gram"):
+            raise ValueError(f"least_squares: expected 'svd' or 'gram'; "
+                             f"got {self.least_squares!r}")
         if self.preconditioner is not None and not callable(self.preconditioner):
             raise ValueError(f"preconditioner: expected a function M(z0, v, dt, params) or "
                              f"None; got {self.preconditioner!r}")

@@ -67,8 +67,9 @@ from ..kinetic_defaults import VLASOV
 
 enable_x64()
 
-__all__ = ["KERNELS", "ExtrapolatedMesh", "VelocityMesh", "anderson", "cell_index", "cell_slots",
-           "collision_field", "collision_field_cells", "collision_field_pairs", "collision_step",
+__all__ = ["KERNELS", "ExtrapolatedMesh", "VelocityMesh", "cell_index", "cell_slots",
+           "collision_advance", "collision_field", "collision_field_cells",
+           "collision_field_pairs", "collision_solver", "collision_step",
            "entropy", "entropy_cells", "entropy_mesh", "field", "kernel_gamma"]
 
 
@@ -306,72 +307,46 @@ def collision_field_pairs(v, g, w, cell, dx: float, C: float, gamma: float = 0.0
     return (C / dx) * jnp.sum((same * w[None, :])[..., None] * Adg, axis=1)
 
 
-def anderson(G, x0, maxit: int = 80, memory: int = 5, target: float = 0.0, patience: int = 4):
-    """Fixed point ``x = G(x)`` by Anderson acceleration (type II, ``memory`` last differences),
-    iterated to round-off: until ``max|G(x) - x| <= target``, or until the best residual has not
-    improved for ``patience`` sweeps (the round-off floor; Anderson residuals are not monotone,
-    so one rise is no reason to stop), or ``maxit`` sweeps. Returns ``G`` of the best iterate
-    (one more fixed-point application, at no extra cost). ``memory=0`` is plain Picard.
-    Reference: H. F. Walker, P. Ni, SIAM J. Numer. Anal. 49 (2011) 1715, doi:10.1137/10078356X.
-    Returns ``G(x), sweeps, max|G(x) - x|``."""
-    shape = x0.shape
-    n = x0.size
-    m = max(int(memory), 1)
-    flat = lambda x: x.reshape(-1)  # noqa: E731
-    # the loop starts at x0 itself, so that G appears once in the compiled program: the first
-    # sweep evaluates G(x0) and stores no difference
-    x0f = flat(x0)
-    dF = jnp.zeros((m, n), x0.dtype)
-    dG = jnp.zeros((m, n), x0.dtype)
-    inf = jnp.asarray(jnp.inf, x0.dtype)
+def collision_solver(memory: int = VLASOV.anderson_memory, maxit: int = VLASOV.collision_maxit,
+                     state_tol: float = VLASOV.collision_state_tol,
+                     patience: int = VLASOV.collision_patience):
+    r"""The engine's solver of the collision step: :class:`metriplectic.Picard` iteration of
+    the fixed point :math:`v' = v + \Delta t\,\mathsf G(\bar v)\bar\nabla S`, Anderson-
+    accelerated (``memory`` last differences, least squares by the normal equations),
+    ``maxit`` sweeps at most, in the energy mode:
+    accepted when :math:`|\bar h\cdot R|` and :math:`|\bar\nabla S\cdot R|` (the step's
+    energy error and entropy deficit) are at round-off and :math:`\|R\|_\infty \le`
+    ``state_tol`` :math:`\max|v|`; a step whose residual has not reached a new minimum for
+    ``patience`` sweeps fails at once (and is retried in smaller pieces by
+    :func:`collision_advance`)."""
+    from ..integrators.solvers import Picard
 
-    def cond(c):
-        *_, best_err, since, it = c
-        return (it < maxit) & (best_err > target) & (since < patience)
-
-    def body(c):
-        x, g, f, dF, dG, best_g, best_err, since, it = c
-        if memory > 0:
-            # least squares min |f - dF^T gamma| on the stored differences (Tikhonov-guarded)
-            A = dF @ dF.T
-            A = A + (1e-14 * jnp.trace(A) + 1e-300) * jnp.eye(m)
-            gamma = jnp.linalg.solve(A, dF @ f)
-            x_new = jnp.where(it == 0, x, g - gamma @ dG)
-        else:
-            x_new = jnp.where(it == 0, x, g)
-        g_new = flat(G(x_new.reshape(shape)))
-        f_new = g_new - x_new
-        # the newest difference overwrites the oldest (the least squares ignore the order);
-        # the first sweep stores none
-        slot = jnp.where(it > 0, (it - 1) % m, m)
-        dF = dF.at[slot].set(f_new - f, mode="drop")
-        dG = dG.at[slot].set(g_new - g, mode="drop")
-        err = jnp.max(jnp.abs(f_new))
-        better = err < best_err
-        best_g = jnp.where(better, g_new, best_g)
-        return (x_new, g_new, f_new, dF, dG, best_g, jnp.minimum(err, best_err),
-                jnp.where(better, 0, since + 1), it + 1)
-
-    init = (x0f, x0f, jnp.zeros_like(x0f), dF, dG, x0f, inf, 0, 0)
-    *_, g, err, _, it = jax.lax.while_loop(cond, body, init)
-    return g.reshape(shape), it, err
+    return Picard(max_iter=maxit, anderson=memory, state_tol=state_tol, least_squares="gram",
+                  patience=patience)
 
 
 def collision_step(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMesh | ExtrapolatedMesh,
-                   maxit: int = 80, memory: int = 5, gamma: float = 0.0, cap: int | None = None,
-                   target: float = 0.0):
-    """One discrete-gradient collision step; returns ``v', iterations, residual``.
+                   solver=None, gamma: float = 0.0, cap: int | None = None):
+    r"""One discrete-gradient collision step of length ``dt``: ``v', info`` (the engine's
+    :class:`~metriplectic.integrators.dg_scheme._StepInfo`: sweeps, status, residual).
 
-    The implicit equation is solved by Anderson acceleration of the fixed-point map to
-    round-off (plain Picard iteration, ``memory=0``, needs three to four times more sweeps);
-    ``target``: a residual at which to stop early (0: to the round-off floor)."""
+    The step equation :math:`R(v') = v' - v - \Delta t\,\mathsf G(\bar v)\bar\nabla S = 0`
+    with the discrete gradient taken cell by cell (module docstring) is solved by the engine's
+    Picard iteration (:func:`metriplectic.integrators.dg_scheme._picard_step`) with
+    ``solver`` (default :func:`collision_solver`), starting from :math:`v' = v` (whose first
+    sweep is the explicit step :math:`v + \Delta t\,\mathsf G(v)\nabla S(v)`)."""
+    from ..integrators import dg_scheme as dg
+
+    solver = collision_solver() if solver is None else solver
+    shape = v.shape
     S_c = lambda u: entropy_cells(u, w, cell, cells, dx, mesh)  # noqa: E731
     grad_S = jax.grad(lambda u: jnp.sum(S_c(u)))
     S0 = S_c(v)
     # every sweep conserves each cell's momentum, so the mean is fixed: computed once
     u = cell_mean(v, w, cell, cells)
 
-    def update(vp):
+    def terms(xf):
+        vp = xf.reshape(shape)
         d = vp - v
         vb = 0.5 * (v + vp)
         gs = grad_S(vb)
@@ -380,46 +355,38 @@ def collision_step(v, w, cell, dt, C, cells: int, dx: float, mesh: VelocityMesh 
         d2, lin = sums[:, 0], sums[:, 1]
         corr = jnp.where(d2 > 0, (S_c(vp) - S0 - lin) / jnp.where(d2 > 0, d2, 1.0), 0.0)
         gbar = gs + corr[cell][:, None] * d
-        return v + dt * field(vb, gbar / w[:, None], w, cell, cells, dx, C, gamma, cap, u)
+        phi = field(vb, gbar / w[:, None], w, cell, cells, dx, C, gamma, cap, u)
+        # the energy's discrete gradient is the midpoint one, w v_bar (H is quadratic)
+        return ((d - dt * phi).reshape(-1), jnp.max(jnp.abs(phi)),
+                (w[:, None] * vb).reshape(-1), gbar.reshape(-1))
 
-    # the first sweep from v' = v is the explicit step v + dt G(v) grad S(v)
-    vp, it, err = anderson(update, v, maxit=maxit, memory=memory, target=target)
-    return vp, it, err
+    linear = dg._Linear("picard", dense_size=False, anderson=int(solver.anderson),
+                        state_tol=solver.state_tol, least_squares=solver.least_squares,
+                        patience=solver.patience)
+    tol = jnp.asarray(dg.DEFAULT_NEWTON_TOL if solver.tol is None else solver.tol)
+    z0 = v.reshape(-1)
+    invariants = (0.5 * jnp.sum(w[:, None] * v * v), jnp.sum(S0))
+    z1, info = dg._picard_step(None, z0, dt, tol, jnp.asarray(solver.max_iter), True, linear,
+                               guess=z0, residual_terms=terms, invariants=invariants)
+    return z1.reshape(shape), info
 
 
 def collision_advance(v, w, cell, dt, C, cells: int, dx: float,
                       mesh: VelocityMesh | ExtrapolatedMesh,
                       substeps: int = VLASOV.collision_substeps,
                       refinements: int = VLASOV.collision_refinements,
-                      memory: int = VLASOV.anderson_memory,
-                      gamma: float = 0.0, cap: int | None = None):
+                      memory: int = VLASOV.anderson_memory, solver=None, gamma: float = 0.0,
+                      cap: int | None = None):
     """The collision sub-step of length ``dt``: ``substeps`` discrete-gradient steps, halved up to
-    ``refinements`` times while the fixed-point residual stays above round-off (an unconverged
-    implicit solve would break the exact energy balance). Returns ``v', sweeps (all attempts),
-    residual, steps used``."""
-    tol = 1e-12 * (1.0 + jnp.max(jnp.abs(v)))
-    zero = jnp.asarray(0.0, v.dtype)
+    ``refinements`` times while a step does not converge (the engine's
+    :func:`metriplectic.integrators.dg_scheme._substepped`). ``solver``: default
+    :func:`collision_solver` with Anderson ``memory``. Returns ``v', info`` (sweeps of every
+    attempt) and the number of steps used."""
+    from ..integrators import dg_scheme as dg
 
-    def attempt(n):
-        # n pieces of dt/n; n is traced, so one compiled collision step serves every level
-        def piece(_, c):
-            u, sweeps, res = c
-            u, it, r = collision_step(u, w, cell, dt / n, C, cells, dx, mesh, memory=memory,
-                                      gamma=gamma, cap=cap, target=0.1 * tol)
-            return u, sweeps + it, jnp.maximum(res, r)
+    solver = collision_solver(memory) if solver is None else solver
 
-        return jax.lax.fori_loop(0, n, piece, (v, 0, zero))
+    def solve(u, h):
+        return collision_step(u, w, cell, h, C, cells, dx, mesh, solver, gamma, cap)
 
-    def cond(c):
-        level, (_, _, res), _ = c
-        return (level <= refinements) & (res > tol)
-
-    def body(c):
-        level, _, total = c
-        out = attempt(substeps * 2**level)
-        return level + 1, out, total + out[1]
-
-    # one attempt in the compiled program: the loop starts with an infinite residual
-    init = (0, (v, 0, jnp.asarray(jnp.inf, v.dtype)), 0)
-    level, (u, _, res), sweeps = jax.lax.while_loop(cond, body, init)
-    return u, sweeps, res, substeps * 2 ** (level - 1)
+    return dg._substepped(solve, v, dt, int(substeps), int(refinements))

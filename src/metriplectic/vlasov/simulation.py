@@ -125,8 +125,9 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
                 x, v, E, it1, r1, c1 = pic.hamiltonian_step(x, v, E, w, 0.5 * dt, grid, nseg, maxit)
             cell = col.cell_index(x, dx, cells)
             s_before = col.entropy(v, w, cell, cells, dx, mesh)
-            v, itc, rc, nsub = col.collision_advance(v, w, cell, dt, C, cells, dx, mesh,
-                                                      substeps, gamma=gamma, cap=cap)
+            v, info, nsub = col.collision_advance(v, w, cell, dt, C, cells, dx, mesh,
+                                                  substeps, gamma=gamma, cap=cap)
+            itc, rc = info.iterations, info.residual
             occ = jnp.max(jnp.bincount(cell, length=cells))
             s_after = col.entropy(v, w, cell, cells, dx, mesh)
             if field:
