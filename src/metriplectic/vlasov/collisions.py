@@ -51,7 +51,10 @@ Step (discrete gradient, Gonzalez form, cell by cell):
 so that :math:`S' - S = \Delta t\,\bar\nabla S^T\mathsf G(\bar v)\bar\nabla S \ge 0` and
 :math:`H' - H = \Delta t\,\nabla H(\bar v)^T\mathsf G(\bar v)\bar\nabla S = 0` (the midpoint is the
 exact discrete gradient of the quadratic energy), with every cell's momentum conserved. Solved by
-fixed-point iteration to round-off.
+the engine's Anderson-accelerated Picard iteration (:func:`collision_solver`,
+:func:`metriplectic.integrators.dg_scheme._picard_step`) to round-off, retried in halved pieces
+where it does not contract (:func:`metriplectic.integrators.dg_scheme._substepped`). This module
+holds the physics only: the entropy on the velocity mesh, the collision field, the cell index.
 """
 
 from __future__ import annotations
