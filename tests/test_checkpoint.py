@@ -60,6 +60,10 @@ def test_interrupted_and_resumed_equals_uninterrupted(tmp_path, method):
     if method == "discrete-gradient":
         assert whole.stats["steps"] == plain.stats["steps"] == 400
         assert whole.energy_error().max() < 1e-14
+        # the solver's counters are those of the whole run, not of its last segment
+        assert whole.stats["segments"] == 5
+        for key in ("iterations", "iterations_max", "iterations_mean", "newton_iterations_mean"):
+            assert whole.stats[key] == pytest.approx(plain.stats[key], rel=0.05), key
 
 
 def test_resume_refuses_a_checkpoint_of_another_run(tmp_path):

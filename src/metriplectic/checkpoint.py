@@ -35,8 +35,10 @@ __all__ = ["CheckpointError", "integrate_checkpointed", "read_checkpoint", "read
 _SEGMENTS = 16
 #: Counters that add up over segments; the others take the largest value or the last one.
 _SUMMED = ("steps", "accepted_steps", "rejected_steps", "rhs_evaluations", "newton_iterations",
-           "jacobian_evaluations", "newton_stagnated_steps")
-_MAXED = ("newton_iterations_max", "newton_residual_max")
+           "jacobian_evaluations", "newton_stagnated_steps", "iterations", "krylov_iterations",
+           "stagnated_steps")
+_MAXED = ("newton_iterations_max", "newton_residual_max", "iterations_max", "residual_max",
+          "krylov_iterations_max")
 
 
 class CheckpointError(ValueError):
@@ -146,11 +148,11 @@ def _merge_stats(parts: list[dict[str, Any]]) -> dict[str, Any]:
         values = [p.get(key) for p in parts if p.get(key) is not None]
         if values:
             out[key] = np.max([np.asarray(v) for v in values], axis=0).tolist()
-    if all("newton_iterations" in p and "steps" in p for p in parts):
-        steps = np.sum([np.asarray(p["steps"]) for p in parts])
-        traj_count = parts[-1].get("trajectories", 1)
-        out["newton_iterations_mean"] = float(out["newton_iterations"]) / float(
-            steps * traj_count)
+    for key in ("newton_iterations", "iterations"):  # the means of the whole run, not the last part
+        if all(key in p and "steps" in p for p in parts):
+            steps = np.sum([np.asarray(p["steps"]) for p in parts])
+            traj_count = parts[-1].get("trajectories", 1)
+            out[f"{key}_mean"] = float(out[key]) / float(steps * traj_count)
     out["segments"] = len(parts)
     return out
 
