@@ -1,13 +1,26 @@
-"""Event times of ``metriplectic sweep`` against SciPy's located events, on N starts.
+"""Event times of `sweep`, `control` and `reproduce` against SciPy's located events.
 
     python benchmarks/bench_sweep_events.py [--starts 200] [--gain 0.1]
+    python benchmarks/bench_sweep_events.py control
+    python benchmarks/bench_sweep_events.py reproduce [--n-save 20000]
 
-Per start of the Fibonacci lattice (inertia 10, 5, 1): the time to 1 degree and to 1e-6 rad of
+``sweep`` (the default): per start of the Fibonacci lattice (inertia 10, 5, 1): the time to 1
+degree and to 1e-6 rad of
 an axis from :func:`metriplectic.sweep.sweep` (DOP853 at rtol 1e-10, crossings located inside the
 steps on the dense output), from SciPy's ``solve_ivp`` (DOP853, rtol 1e-12, atol 1e-14, a
 terminal event, step capped at 0.05 so that no dip escapes SciPy's own sign test), and from the
 earlier detector that looked at the ends of the accepted steps only (same ensemble loop, no
 dense output). Prints the largest relative difference of each to SciPy.
+
+``control``: the settling time ``time_to_1deg`` of :func:`metriplectic.control.simulate_control`
+(the command's default run, a start 3 degrees from the major axis at gain 1, and the same with a
+zero-order hold of 0.5), each with 2000 and with 25 saved intervals, against the last downward
+crossing of SciPy's located events (step capped at 0.25), and the same time read off the saved
+samples (log interpolation, the earlier method).
+
+``reproduce``: both event times of the paper's six runs (:func:`metriplectic.reproduce.run_cases`
+at ``--n-save``) against SciPy's first located crossings (step capped at 0.05), and read off the
+saved samples.
 """
 
 from __future__ import annotations
@@ -67,11 +80,132 @@ def step_end_times(L0: np.ndarray, gain: float, rtol: float = 1e-10) -> np.ndarr
     return np.asarray(res["monitor"]).T
 
 
+def _angle_np(L: np.ndarray) -> float:
+    """The angle to the nearest axis, |L_perp| from the two other components."""
+    a = np.abs(L)
+    i = int(np.argmax(a))
+    return math.atan2(math.hypot(*np.delete(L, i)), a[i])
+
+
+def _servo(gain: float):
+    def torque(L: np.ndarray) -> np.ndarray:
+        w = L / INERTIA
+        return gain * ((w @ w) * L - (L @ w) * w)
+
+    def plant(L: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        w = L / INERTIA
+        return np.array([L[1] * w[2] - L[2] * w[1], L[2] * w[0] - L[0] * w[2],
+                         L[0] * w[1] - L[1] * w[0]]) + tau
+
+    return torque, plant
+
+
+def scipy_last_down_crossing(L0: np.ndarray, gain: float, t_end: float, hold: float | None,
+                             max_step: float = 0.25) -> float:
+    """The last downward crossing of 1 degree, after the last upward one (held torque with
+    ``hold``: one SciPy run per period)."""
+    torque, plant = _servo(gain)
+    down = lambda t, L: _angle_np(L) - DEG  # noqa: E731
+    up = lambda t, L: _angle_np(L) - DEG  # noqa: E731
+    down.direction, up.direction = -1, 1
+    spans = [(0.0, t_end)] if hold is None else [
+        (k * hold, min((k + 1) * hold, t_end)) for k in range(int(math.ceil(t_end / hold)))]
+    L, downs, ups = np.asarray(L0, float), [], []
+    for t0, t1 in spans:
+        tau = torque(L)
+        if hold is None:
+            rhs = lambda t, y: plant(y, torque(y))  # noqa: E731
+        else:
+            rhs = lambda t, y, tau=tau: plant(y, tau)  # noqa: E731
+        sol = solve_ivp(rhs, (t0, t1), L, method="DOP853", rtol=1e-12, atol=1e-14,
+                        events=[down, up], max_step=max_step)
+        downs += list(sol.t_events[0])
+        ups += list(sol.t_events[1])
+        L = sol.y[:, -1]
+    if _angle_np(L) >= DEG or not downs or (ups and ups[-1] > downs[-1]):
+        return float("nan")
+    return float(downs[-1])
+
+
+def bench_control() -> None:
+    from metriplectic.control import settling_time, simulate_control
+
+    th = math.radians(3.0)
+    near = np.array([math.cos(th), 0.6 * math.sin(th), 0.8 * math.sin(th)])
+    cases = [("default run: g 0.1, L0 (0.1, 1, 0.1), t_end 500", 0.1, np.array([0.1, 1.0, 0.1]),
+              500.0, None),
+             ("g 1, 3 deg from axis 1, t_end 50", 1.0, near, 50.0, None),
+             ("g 1, 3 deg from axis 1, t_end 50, hold 0.5", 1.0, near, 50.0, 0.5)]
+    worst = 0.0
+    for name, gain, L0, t_end, hold in cases:
+        t0 = time.perf_counter()
+        ref = scipy_last_down_crossing(L0, gain, t_end, hold)
+        t_ref = time.perf_counter() - t0
+        for n_save in (2000, 25):
+            t0 = time.perf_counter()
+            res = simulate_control(INERTIA, gain, L0, t_end=t_end, n_save=n_save, hold=hold)
+            t_run = time.perf_counter() - t0
+            new = res.summary["time_to_1deg"]
+            old = settling_time(res.t, res.angle)
+            worst = max(worst, abs(new / ref - 1))
+            print(f"{name}, n_save {n_save:4d}: time_to_1deg {new:.10g} (SciPy {ref:.10g}, "
+                  f"{t_ref:.1f} s), rel. diff {abs(new / ref - 1):.1e}; read off the samples: "
+                  f"{abs(old / ref - 1):.1e}; run {t_run:.2f} s")
+    print(f"control: largest relative difference to SciPy's located crossing {worst:.1e}")
+
+
+def scipy_first_crossings(L0: np.ndarray, gain: float, t_max: float,
+                          max_step: float = 0.05) -> tuple[float, float]:
+    torque, plant = _servo(gain)
+    deg = lambda t, L: _angle_np(L) - DEG  # noqa: E731
+    tol = lambda t, L: _angle_np(L) - ANGLE_TOL  # noqa: E731
+    deg.direction = tol.direction = -1
+    tol.terminal = True
+    sol = solve_ivp(lambda t, y: plant(y, torque(y)), (0.0, t_max), np.asarray(L0, float),
+                    method="DOP853", rtol=1e-12, atol=1e-14, events=[deg, tol],
+                    max_step=max_step)
+    return float(sol.t_events[0][0]), float(sol.t_events[1][0])
+
+
+def bench_reproduce(n_save: int) -> None:
+    from metriplectic.reproduce import PAPER_RUNS, first_crossing, run_cases
+    from metriplectic.zoo.rigid_body import axis_angle
+
+    t0 = time.perf_counter()
+    results = run_cases(list(PAPER_RUNS), n_save=n_save)
+    print(f"six runs at n_save {n_save}: {time.perf_counter() - t0:.1f} s (compile included)")
+    worst = 0.0
+    for res in results:
+        t0 = time.perf_counter()
+        ref = scipy_first_crossings(np.asarray(res.L0), res.gain, 1.1 * res.t_end)
+        t_ref = time.perf_counter() - t0
+        angle = axis_angle(res.traj.z)[0]
+        cells = []
+        for key, thr, r in zip(("time_to_1deg", "time_to_angle_tol"), (DEG, ANGLE_TOL), ref,
+                               strict=True):
+            new = res.summary[key]
+            old = first_crossing(res.traj.t, angle, thr)
+            worst = max(worst, abs(new / r - 1))
+            cells.append(f"{key} {new:.10g} (SciPy {r:.10g}) rel. diff {abs(new / r - 1):.1e}, "
+                         f"samples {abs(old / r - 1):.1e}")
+        print(f"gain {res.gain:+g}, L0 {res.L0}: " + "; ".join(cells) + f" [SciPy {t_ref:.1f} s]")
+    print(f"reproduce: largest relative difference to SciPy's located crossings {worst:.1e}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("mode", nargs="?", choices=("sweep", "control", "reproduce"),
+                    default="sweep")
     ap.add_argument("--starts", type=int, default=200)
     ap.add_argument("--gain", type=float, default=0.1)
+    ap.add_argument("--n-save", type=int, default=20000, help="reproduce: saved intervals")
     args = ap.parse_args()
+    if args.mode == "control":
+        bench_control()
+        return
+    if args.mode == "reproduce":
+        bench_reproduce(args.n_save)
+        return
     L0 = fibonacci_sphere(args.starts)
     t0 = time.perf_counter()
     res = sweep(INERTIA, args.gain, L0, t_max=1e5)

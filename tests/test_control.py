@@ -437,3 +437,95 @@ def test_docs_control_hold_noise_damper_rate_tables_rows_are_this_computation():
         c.linear_rate_line))
     assert not problems, "\n".join(problems)
 
+
+
+# ------------------------------------------------------------- event times inside the steps
+def _last_down_crossing(f, L0, t_end, hold=None, torque=None, max_step=0.25):
+    """The settling time from SciPy's located events (DOP853, rtol 1e-12, atol 1e-14): the
+    last crossing of 1 degree downwards, after the last one upwards. With ``hold``, the torque
+    ``torque(L)`` is held over each period and ``f(L, tau)`` is the plant. The step is capped
+    (0.25, a ninetieth of the nutation period) so that no swing escapes SciPy's sign test."""
+    from scipy.integrate import solve_ivp
+
+    def angle(L):
+        a = np.abs(L)
+        i = int(np.argmax(a))
+        return math.atan2(math.hypot(*np.delete(L, i)), a[i])
+
+    down = lambda t, L: angle(L) - math.radians(1.0)  # noqa: E731
+    up = lambda t, L: angle(L) - math.radians(1.0)  # noqa: E731
+    down.direction, up.direction = -1, 1
+    spans = [(0.0, t_end)] if hold is None else [
+        (k * hold, min((k + 1) * hold, t_end)) for k in range(int(math.ceil(t_end / hold)))]
+    L, downs, ups = np.asarray(L0, float), [], []
+    for t0, t1 in spans:
+        tau = None if hold is None else torque(L)
+        rhs = f if hold is None else (lambda t, y, tau=tau: f(y, tau))
+        sol = solve_ivp(rhs, (t0, t1), L, method="DOP853", rtol=1e-12, atol=1e-14,
+                        events=[down, up], max_step=max_step)
+        assert sol.success
+        downs += list(sol.t_events[0])
+        ups += list(sol.t_events[1])
+        L = sol.y[:, -1]
+    assert angle(L) < math.radians(1.0) and downs and (not ups or downs[-1] > ups[-1])
+    return float(downs[-1])
+
+
+def _servo_torque(g):
+    def torque(L):
+        w = L / I
+        return g * ((w @ w) * L - (L @ w) * w)
+
+    return torque
+
+
+def _plant(L, tau):
+    w = L / I
+    return np.array([L[1] * w[2] - L[2] * w[1], L[2] * w[0] - L[0] * w[2],
+                     L[0] * w[1] - L[1] * w[0]]) + tau
+
+
+@pytest.mark.parametrize("hold", [None, 0.5])
+def test_settling_time_is_the_located_last_crossing_for_any_n_save(hold):
+    """3 degrees from the major axis at g = 1: the angle swings (nutation period about 21)
+    while it decays, and crosses 1 degree five times. The reported settling time is the last
+    crossing of the continuous solution to 1e-6, with 2500 saved intervals or with 25 (two
+    per nutation period); reading it off the 25 samples (negative control) is off by > 1e-3."""
+    g, L0, t_end = 1.0, _start(3.0), 50.0
+    f = servo_field(I, g) if hold is None else _plant
+    ref = _last_down_crossing(f, L0, t_end, hold=hold, torque=_servo_torque(g))
+    assert 30.0 < ref < 50.0
+    for n_save in (2500, 25):
+        res = simulate_control(I, g, L0, t_end=t_end, n_save=n_save, hold=hold)
+        assert abs(res.summary["time_to_1deg"] / ref - 1) < 1e-6, (n_save, res.summary, ref)
+    assert abs(settling_time(res.t, res.angle) / ref - 1) > 1e-3
+
+
+def test_settling_time_refined_on_a_dense_function_is_its_root():
+    """On a(t) = theta* e^{2 - t} (1 - 0.3 sin pi(t - 2)) the last crossing of theta* is t = 2
+    (below it after 2: both factors < 1 up to t = 3, then e^{2 - t} 1.3 < 0.48): the samples
+    bracket it, Brent on the function finds it; the log interpolation (without it) does not."""
+    thr = math.radians(1.0)
+
+    def a(t):
+        return thr * np.exp(2.0 - t) * (1.0 - 0.3 * np.sin(np.pi * (t - 2.0)))
+
+    t = np.array([0.0, 0.7, 1.7, 2.9, 4.1, 6.0])
+    assert abs(settling_time(t, a(t), dense=a) - 2.0) < 1e-12
+    assert abs(settling_time(t, a(t)) - 2.0) > 1e-2
+
+
+def test_linearised_time_to_one_degree_is_the_located_crossing_of_the_linear_flow():
+    """The prediction's time to 1 degree is the last crossing of the linear flow x' = M x (M as
+    linearised, whose entries the tests above check), to 1e-6 of SciPy's located event."""
+    from scipy.integrate import solve_ivp
+
+    g, L0 = 1.0, _start(1.5)
+    pred = simulate_control(I, g, L0, t_end=1.0, n_save=2).summary["prediction"]
+    M, R = linearise(I, g, 0, pred["R"])["M"], pred["R"]
+    x0 = L0[1:] * (R / L0[0])
+    ev = lambda t, x: math.atan(math.hypot(*x) / R) - math.radians(1.0)  # noqa: E731
+    ev.direction = -1
+    sol = solve_ivp(lambda t, x: M @ x, (0.0, 200.0), x0, method="DOP853", rtol=1e-12,
+                    atol=1e-16, events=ev, max_step=0.25)
+    assert abs(pred["time_to_1deg_linear"] / sol.t_events[0][-1] - 1) < 1e-6

@@ -186,10 +186,18 @@ class ControlResult:
         return path
 
 
-def settling_time(t: np.ndarray, angle: np.ndarray, threshold: float = ONE_DEGREE) -> float | None:
-    """First time after which ``angle`` stays below ``threshold`` to the end; None if never.
+def settling_time(t: np.ndarray, angle: np.ndarray, threshold: float = ONE_DEGREE, *,
+                  dense: Any = None) -> float | None:
+    r"""First time :math:`t^*` after which ``angle`` stays below ``threshold`` to the end; None
+    if it ends at or above it, ``t[0]`` if no sample reaches it.
 
-    Interpolated in log(angle) between the saved samples either side of the last crossing.
+    The last crossing is bracketed by the samples: the last one at or above the threshold and
+    the next. Without ``dense`` it is interpolated in :math:`\log\theta` between the two (exact
+    for an exponential decay, blind to a nutation swing between samples). With ``dense``, a
+    callable :math:`t \mapsto \theta(t)` continuous on the bracket (the dense output the samples
+    were read from), it is the root of :math:`\theta(t) - \theta^*` there by Brent's method, to
+    a few ulp of :math:`t`; the samples must then be fine enough that no excursion above the
+    threshold hides between two of them (see :func:`_dense_samples`).
     """
     t = np.asarray(t, float)
     a = np.asarray(angle, float)
@@ -199,11 +207,66 @@ def settling_time(t: np.ndarray, angle: np.ndarray, threshold: float = ONE_DEGRE
     k = int(above[-1])
     if k == len(a) - 1:
         return None
+    if dense is not None:
+        from scipy.optimize import brentq
+
+        lo, hi = float(t[k]), float(t[k + 1])
+        return float(brentq(lambda x: float(dense(x)) - threshold, lo, hi,
+                            xtol=4 * np.finfo(float).eps * max(abs(lo), abs(hi)),
+                            rtol=4 * np.finfo(float).eps, maxiter=200))
     a0, a1 = max(a[k], 1e-300), max(a[k + 1], 1e-300)
     if a0 == a1:
         return float(t[k + 1])
     frac = (math.log(a0) - math.log(threshold)) / (math.log(a0) - math.log(a1))
     return float(t[k] + min(max(frac, 0.0), 1.0) * (t[k + 1] - t[k]))
+
+
+#: Points per solver step at which the dense output is sampled for the settling time.
+STEP_SAMPLES = 16
+#: A sampled local maximum this close (relative) below the threshold is refined: it may peak
+#: above it between two samples.
+_BUMP_MARGIN = 1e-3
+
+
+def _dense_angle(sol: Any) -> Any:
+    """``t -> angle`` to the nearest axis on a SciPy ``OdeSolution`` (scalar t)."""
+    return lambda x: float(axis_angle(sol(x))[0])
+
+
+def _dense_samples(sol: Any, threshold: float, t_from: float = -math.inf,
+                   samples: int = STEP_SAMPLES) -> tuple[np.ndarray, np.ndarray]:
+    r"""Times and angles along a SciPy ``OdeSolution`` (DOP853's dense output), ``samples`` + 1
+    per solver step from the step holding ``t_from`` on.
+
+    A sampled local maximum within :data:`_BUMP_MARGIN` below ``threshold`` is refined by a
+    bounded Brent search between its neighbours and added, so that a nutation swing above the
+    threshold between two samples still counts. The margin is ample: a maximum rises above its
+    neighbouring samples by about :math:`(\nu\,\Delta t)^2/8` relative, :math:`\nu` the
+    nutation frequency and :math:`\Delta t` the sample spacing (a sixteenth of a step, itself
+    a small part of the nutation period at rtol 1e-12): below 1e-4.
+    """
+    from scipy.optimize import minimize_scalar
+
+    ts = np.asarray(sol.ts, float)
+    i0 = max(int(np.searchsorted(ts, t_from, side="right")) - 1, 0)
+    steps = ts[i0:]
+    grid = np.linspace(0.0, 1.0, samples + 1)[:-1]
+    tf = np.append((steps[:-1, None] + grid[None, :] * np.diff(steps)[:, None]).ravel(),
+                   steps[-1])
+    af = axis_angle(sol(tf).T)[0]
+    inner = np.arange(1, len(af) - 1)
+    peaks = inner[(af[inner] >= af[inner - 1]) & (af[inner] >= af[inner + 1])
+                  & (af[inner] < threshold) & (af[inner] >= (1 - _BUMP_MARGIN) * threshold)]
+    if peaks.size:
+        f = _dense_angle(sol)
+        extra = [minimize_scalar(lambda x: -f(x), bounds=(tf[j - 1], tf[j + 1]),
+                                 method="bounded", options={"xatol": 1e-12 * tf[-1]}).x
+                 for j in peaks]
+        tf = np.append(tf, extra)
+        af = np.append(af, [f(x) for x in extra])
+        order = np.argsort(tf, kind="stable")
+        tf, af = tf[order], af[order]
+    return tf, af
 
 
 # ---------------------------------------------------------------------------- simulation
@@ -271,6 +334,11 @@ def simulate_control(
     -----
     Each continuous or held stretch is integrated by scipy's DOP853 at ``rtol``/``atol``; a
     held torque makes every stretch a smooth ODE, so the integrator never steps over a jump.
+    The settling time ``summary["time_to_1deg"]`` is located on the same integration's dense
+    output (the one the saved samples are read from), :data:`STEP_SAMPLES` + 1 points per
+    solver step, and refined by Brent's method (:func:`settling_time` with ``dense``): a
+    nutation swing back above one degree between two saved times counts, however coarse
+    ``n_save``.
     """
     from scipy.integrate import solve_ivp
 
@@ -328,19 +396,28 @@ def simulate_control(
         def rhs(t: float, L: np.ndarray) -> np.ndarray:
             return _cross(L, L * inv_I) + law(L)
 
-        sol = solve_ivp(rhs, (0.0, t_end), L0, method="DOP853", rtol=rtol, atol=atol, t_eval=ts)
+        sol = solve_ivp(rhs, (0.0, t_end), L0, method="DOP853", rtol=rtol, atol=atol, t_eval=ts,
+                        dense_output=True)
         if not sol.success:
             t_fail = sol.t[-1] if len(sol.t) else 0.0
             raise RuntimeError(f"control: integration failed at t={t_fail:.6g}: {sol.message}")
         Ls[:] = sol.y.T
         taus[:] = law(Ls)
         stats["rhs_evaluations"] = int(sol.nfev)
+        # the last crossing lies after the last saved time at or above one degree
+        above = np.nonzero(axis_angle(Ls)[0] >= ONE_DEGREE)[0]
+        tf, af = _dense_samples(sol.sol, ONE_DEGREE, ts[above[-1]] if above.size else -math.inf)
+        t_settle = settling_time(tf, af, ONE_DEGREE, dense=_dense_angle(sol.sol))
+        del sol
     else:
         rng = np.random.default_rng(seed)
         L0_norm = float(np.linalg.norm(L0))
         n_per = int(math.ceil(t_end / hold - 1e-12))
         L = L0.copy()
         taus[0] = 0.0
+        # the dense output of the last period that reaches one degree: the last crossing is in
+        # it, or at its end
+        last_above: tuple | None = None
         j = 1  # next saved index to fill
         for k in range(n_per):
             t0, t1 = k * hold, min((k + 1) * hold, t_end)
@@ -360,12 +437,16 @@ def simulate_control(
             if t_eval.size == 0 or t_eval[-1] < t1:
                 t_eval = np.append(t_eval, t1)  # the end of the period, to carry L on
             sol = solve_ivp(rhs, (t0, t1), L, method="DOP853", rtol=rtol, atol=atol,
-                            t_eval=t_eval)
+                            t_eval=t_eval, dense_output=True)
             if not sol.success:
                 t_fail = sol.t[-1] if len(sol.t) else t0
                 raise RuntimeError(f"control: integration failed at t={t_fail:.6g}: "
                                    f"{sol.message}")
             stats["rhs_evaluations"] += int(sol.nfev)
+            # a period that starts at or above one degree reaches it; any other is sampled
+            if (axis_angle(L)[0] >= ONE_DEGREE
+                    or _dense_samples(sol.sol, ONE_DEGREE)[1].max() >= ONE_DEGREE):
+                last_above = (sol.sol, k == n_per - 1)
             if j_end > j:
                 Ls[j:j_end] = sol.y.T[: j_end - j]
                 taus[j:j_end] = tau
@@ -381,23 +462,36 @@ def simulate_control(
             if j <= n_save:  # rounding left the last save time unfilled: it is t_end itself
                 Ls[j:] = L
                 taus[j:] = taus[j - 1]
+        if last_above is None:
+            t_settle = float(ts[0])
+        else:
+            dense, final = last_above
+            tf, af = _dense_samples(dense, ONE_DEGREE)
+            t_settle = settling_time(tf, af, ONE_DEGREE, dense=_dense_angle(dense))
+            if t_settle is None and not final:
+                t_settle = float(tf[-1])  # at the period's end (the next one starts below)
     omegas = Ls * inv_I
     power = np.sum(taus * omegas, axis=-1)
     energy = 0.5 * np.sum(Ls * omegas, axis=-1)
     angle, axis_idx = axis_angle(Ls)
     summary = _summarise(ts, Ls, taus, omegas, energy, angle, axis_idx, inertia, I_hat, gain,
-                         controller, torque_limit, hold, noise, seed, stats)
+                         controller, torque_limit, hold, noise, seed, stats, t_settle)
     return ControlResult(t=ts, L=Ls, torque=taus, omega=omegas, power=power, energy=energy,
                          angle=angle, summary=summary)
 
 
 def _summarise(ts, Ls, taus, omegas, energy, angle, axis_idx, inertia, I_hat, gain, controller,
-               torque_limit, hold, noise, seed, stats) -> dict[str, Any]:
+               torque_limit, hold, noise, seed, stats, t_settle=None) -> dict[str, Any]:
     E0 = float(energy[0])
     final_axis = int(axis_idx[-1])
     diverged = "diverged_at" in stats
     aligned = bool(angle[-1] < ONE_DEGREE) and not diverged
-    t1 = settling_time(ts, angle) if aligned else None
+    if not aligned:
+        t1 = None
+    elif t_settle is None:  # no dense output: interpolated between the saved samples
+        t1 = settling_time(ts, angle)
+    else:
+        t1 = t_settle
     if t1 is not None and np.any(axis_idx[ts >= t1] != final_axis):
         t1 = None
     I_ax = float(inertia[final_axis])
@@ -576,7 +670,12 @@ def _linear_time_to(lin: dict[str, Any], L0: np.ndarray, axis: int, R: float,
     x = np.real((vecs[None, :, :] * (coef[None, None, :] * np.exp(vals[None, None, :]
                                                                   * t[:, None, None]))).sum(-1))
     angle = np.arctan(np.linalg.norm(x, axis=1) / R)
-    return settling_time(t, angle, threshold)
+
+    def exact(s: float) -> float:  # the closed form between the grid points
+        xs = np.real(vecs @ (coef * np.exp(vals * s)))
+        return math.atan(float(np.linalg.norm(xs)) / R)
+
+    return settling_time(t, angle, threshold, dense=exact)
 
 
 def hold_map(

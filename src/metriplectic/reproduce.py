@@ -7,7 +7,10 @@ The paper's table: inertias :math:`(10, 5, 1)`, gain :math:`2kC' = \pm 0.1`, and
    rtol = atol = 1e-13) until :math:`L` is within :data:`ANGLE_TOL` = 1e-6 rad of a principal
    axis (the first step end inside);
 2. integrate again to that time with dense saving (steps land on the saved times), for the
-   figures and the diagnostics;
+   figures and the diagnostics; the first times within 1 degree and within :data:`ANGLE_TOL`
+   are located inside this run's steps, on its DOP853 dense output
+   (:func:`metriplectic.sweep.first_crossing_in_step`: a nutation dip between two saved times,
+   or between two step ends, counts), and kept in the run's ``stats``;
 3. compare with the prediction from energy conservation alone: the final axis is the one of
    largest inertia for :math:`g > 0` (entropy :math:`L^2/2` grows) and of smallest inertia for
    :math:`g < 0`, with :math:`|L_\mathrm{final}| = \sqrt{2 I_\mathrm{axis} H_0}`.
@@ -51,6 +54,12 @@ T_MAX = 1e6
 #: The paper's starts and gains, in the order of its Figures 1-12.
 PAPER_STARTS = ((1.0, 0.1, 0.1), (0.1, 1.0, 0.1), (0.1, 0.1, 1.0))
 PAPER_RUNS = tuple((g, L0) for g in (0.1, -0.1) for L0 in PAPER_STARTS)
+#: The event times of a run (in its ``stats``, located inside the steps) and their thresholds.
+EVENTS = ("time_to_1deg", "time_to_angle_tol")
+EVENT_THRESHOLDS = (math.radians(1.0), ANGLE_TOL)
+#: A step is searched for a crossing only where its ends' smaller angle is below this multiple
+#: of the threshold.
+EVENT_MARGIN = 4.0
 #: The axis (1-based) to which the paper says each gain relaxes.
 PAPER_AXIS = {0.1: 1, -0.1: 3}
 N_SAVE = 20000
@@ -93,12 +102,17 @@ def _solve_runs(cases: list[tuple[float, tuple[float, ...]]], inertia: Any, n_sa
     def build() -> Any:
         import equinox as eqx
 
+        from .sweep import first_crossing_in_step
+
         treedef = jax.tree_util.tree_structure(eqx.partition(example, eqx.is_array)[0])
 
         def angle(Z: Any) -> Any:
+            # |L_perp| from the two other components: |L|^2 - L_par^2 would cancel, leaving
+            # eps / theta^2 of relative error (2e-4 at 1e-6 rad, a 1e-5 shift of the crossing)
             a = jnp.abs(Z)
             par = jnp.max(a, axis=0)
-            return jnp.arctan2(jnp.sqrt(jnp.maximum(jnp.sum(Z * Z, 0) - par * par, 0.0)), par)
+            other = jnp.arange(3)[:, None] != jnp.argmax(a, axis=0)[None, :]
+            return jnp.arctan2(jnp.sqrt(jnp.sum(jnp.where(other, Z * Z, 0.0), axis=0)), par)
 
         def lane(leaves: list[Any], zs: Any) -> tuple:
             sys_ = eqx.combine(jax.tree_util.tree_unflatten(treedef, leaves), static)
@@ -106,6 +120,26 @@ def _solve_runs(cases: list[tuple[float, tuple[float, ...]]], inertia: Any, n_sa
             omega = zs / sys_.params["inertia"]
             return (sys_.H(zs), sys_.S(zs), jnp.sum(tau * omega, axis=-1),
                     jnp.sqrt(jnp.sum(omega * omega, axis=-1)))
+
+        def events_init(Z: Any) -> Any:  # (thresholds, lanes): 0 where a start is below
+            a = angle(Z)
+            return jnp.stack([jnp.where(a < thr, 0.0, jnp.nan) for thr in EVENT_THRESHOLDS])
+
+        def events(m: Any, t_old: Any, z_old: Any, t_new: Any, z_new: Any, accepted: Any,
+                   make_dense: Any) -> Any:
+            # a step is searched only near a threshold: a dip inside a step (a small part of
+            # the nutation period) stays far above a quarter of its ends' smaller angle
+            near = jnp.minimum(angle(z_old), angle(z_new))
+            need = jnp.stack([accepted & jnp.isnan(m[k]) & (near < EVENT_MARGIN * thr)
+                              for k, thr in enumerate(EVENT_THRESHOLDS)])
+
+            def locate(_: Any) -> Any:
+                evaluate = make_dense()
+                along = lambda theta: angle(evaluate(theta))  # noqa: E731
+                return jnp.stack([jnp.where(need[k], first_crossing_in_step(
+                    along, t_old, t_new, thr), m[k]) for k, thr in enumerate(EVENT_THRESHOLDS)])
+
+            return jax.lax.cond(jnp.any(need), locate, lambda _: m, None)
 
         def program(*flat: Any) -> tuple:
             leaves, Z0 = list(flat[:n_leaves]), flat[n_leaves]
@@ -116,18 +150,19 @@ def _solve_runs(cases: list[tuple[float, tuple[float, ...]]], inertia: Any, n_sa
             t_end = first["t_final"]
             grid = t_end[:, None] * jnp.asarray(frac)[None, :]
             grid = grid.at[:, -1].set(t_end)
-            dense = solve_ensemble(field, Z0, grid, rtol=rtol, atol=atol)
+            dense = solve_ensemble(field, Z0, grid, rtol=rtol, atol=atol, monitor=events,
+                                   monitor_init=events_init, dense=True)
             zs = jnp.concatenate([Z0.T[:, None, :], dense["zs"]], axis=1)  # (B, T, 3)
             H, S, power, wnorm = jax.vmap(lane, in_axes=(-1, 0))(leaves, zs)
             return (first["status"], t_end, zs, dense["steps"], dense["rejected"],
-                    dense["status"], H, S, power, wnorm)
+                    dense["status"], H, S, power, wnorm, dense["monitor"])
 
         return program
 
     args = (*(jnp.asarray(a) for a in stacked), jnp.asarray(L0.T))
     key = {"system": _cache.identity(static), "rtol": rtol, "atol": atol, "n_save": n_save,
            "angle_tol": ANGLE_TOL, "t_max": T_MAX}
-    (status1, t_end, zs, steps, rejected, status2, H, S, power, wnorm) = (
+    (status1, t_end, zs, steps, rejected, status2, H, S, power, wnorm, located) = (
         np.asarray(a) for a in _cache.compiled("paper-runs", build, args, key)(*args))
     out = []
     for k, (gain, L0k) in enumerate(cases):
@@ -141,7 +176,7 @@ def _solve_runs(cases: list[tuple[float, tuple[float, ...]]], inertia: Any, n_sa
             system=systems[k].name,
             params={key: np.asarray(v).tolist() for key, v in systems[k].params.items()},
             stats={"steps": int(steps[k]), "rejected_steps": int(rejected[k]), "rtol": rtol,
-                   "atol": atol},
+                   "atol": atol, **{key: float(located[j, k]) for j, key in enumerate(EVENTS)}},
         )
         out.append((traj, power[k], wnorm[k]))
     return out
@@ -156,6 +191,8 @@ def _load_run(path: Path | None, gain: float, L0: tuple[float, ...], inertia: An
         ok = traj.params.get("inertia") == list(map(float, inertia)) and math.isclose(
             traj.params.get("k", -1.0), abs(gain)
         ) and np.allclose(traj.z[0], np.asarray(L0, dtype=float)) and len(traj.t) == n_save + 1
+        # a file without the located event times (an earlier version) is recomputed
+        ok = ok and all(isinstance(traj.stats.get(key), float) for key in EVENTS)
         return traj if ok else None
     except Exception:  # a corrupt or foreign file is recomputed, never trusted
         return None
@@ -226,8 +263,11 @@ def _summarise(gain: float, L0: tuple[float, ...], inertia: Any, traj: Trajector
     inertia_arr = np.asarray(inertia, dtype=float)
     L_pred = np.zeros(3)
     L_pred[final_axis] = np.sign(L[-1, final_axis]) * math.sqrt(2 * inertia_arr[final_axis] * H0)
-    t1deg = first_crossing(traj.t, angle, math.radians(1.0))
-    t_tol = first_crossing(traj.t, angle, ANGLE_TOL)
+    # located inside the steps when the run was integrated; read off the samples if not found
+    located = [traj.stats.get(key) for key in EVENTS]
+    t1deg, t_tol = (float(v) if isinstance(v, float) and math.isfinite(v)
+                    else first_crossing(traj.t, angle, thr)
+                    for v, thr in zip(located, EVENT_THRESHOLDS, strict=True))
     dS = np.diff(traj.entropy)
     power_scale = float(np.max(wnorm ** 2 * np.linalg.norm(L, axis=1)))
     summary = {
@@ -255,9 +295,11 @@ def _summarise(gain: float, L0: tuple[float, ...], inertia: Any, traj: Trajector
 def first_crossing(t: np.ndarray, angle: np.ndarray, threshold: float) -> float:
     """First time the angle falls below ``threshold``, interpolating log(angle) between samples.
 
-    The angle to the axis oscillates while it decays (L precesses on an elliptic cone), so the
-    solver's step ends, where the stopping event is tested, can miss a brief first dip; the dense
-    samples (spacing far below the precession period) do not.
+    The angle to the axis oscillates while it decays (L precesses on an elliptic cone), so
+    samples, like the solver's step ends, can miss a brief first dip between two of them; the
+    run's event times are therefore located on its dense output (``stats["time_to_1deg"]``,
+    ``stats["time_to_angle_tol"]``), and this reading of the samples is the fallback where a
+    run has none.
     """
     below = np.flatnonzero(angle < threshold)
     if below.size == 0:
