@@ -127,17 +127,21 @@ def _solve_runs(cases: list[tuple[float, tuple[float, ...]]], inertia: Any, n_sa
 
         def events(m: Any, t_old: Any, z_old: Any, t_new: Any, z_new: Any, accepted: Any,
                    make_dense: Any) -> Any:
-            # a step is searched only near a threshold: a dip inside a step (a small part of
-            # the nutation period) stays far above a quarter of its ends' smaller angle
+            # one search per step and lane, for the first threshold not yet crossed (the angle
+            # takes hundreds of time units from one to the other); a step is searched only near
+            # it: a dip inside a step (a small part of the nutation period) stays far above a
+            # quarter of its ends' smaller angle
+            k = jnp.argmax(jnp.isnan(m), axis=0)
+            thr = jnp.asarray(EVENT_THRESHOLDS)[k]
             near = jnp.minimum(angle(z_old), angle(z_new))
-            need = jnp.stack([accepted & jnp.isnan(m[k]) & (near < EVENT_MARGIN * thr)
-                              for k, thr in enumerate(EVENT_THRESHOLDS)])
+            need = accepted & jnp.any(jnp.isnan(m), axis=0) & (near < EVENT_MARGIN * thr)
 
             def locate(_: Any) -> Any:
                 evaluate = make_dense()
-                along = lambda theta: angle(evaluate(theta))  # noqa: E731
-                return jnp.stack([jnp.where(need[k], first_crossing_in_step(
-                    along, t_old, t_new, thr), m[k]) for k, thr in enumerate(EVENT_THRESHOLDS)])
+                t = first_crossing_in_step(lambda theta: angle(evaluate(theta)), t_old, t_new,
+                                           thr)
+                rows = jnp.arange(len(EVENT_THRESHOLDS))[:, None]
+                return jnp.where(need & (rows == k), t, m)
 
             return jax.lax.cond(jnp.any(need), locate, lambda _: m, None)
 
