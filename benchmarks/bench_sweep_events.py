@@ -46,10 +46,7 @@ def scipy_times(L0: np.ndarray, gain: float) -> tuple[float, float]:
         w = L / INERTIA
         return np.cross(L, w) + gain * ((w @ w) * L - (L @ w) * w)
 
-    def angle(L: np.ndarray) -> float:
-        a = np.abs(L)
-        par = a.max()
-        return math.atan2(math.sqrt(max(L @ L - par * par, 0.0)), par)
+    angle = _angle_np
 
     deg = lambda t, L: angle(L) - DEG  # noqa: E731
     tol = lambda t, L: angle(L) - ANGLE_TOL  # noqa: E731

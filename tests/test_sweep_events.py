@@ -32,8 +32,8 @@ def _field(t, L):
 
 def _angle(L):
     a = np.abs(L)
-    par = a.max()
-    return math.atan2(math.sqrt(max(L @ L - par * par, 0.0)), par)
+    i = int(np.argmax(a))
+    return math.atan2(math.hypot(*np.delete(L, i)), a[i])  # |L_perp| from the other two
 
 
 def _scipy_first_crossings(L0, t_max=2e3, max_step=0.05):

@@ -80,8 +80,10 @@ def _angle(Z: Any) -> Any:
     import jax.numpy as jnp
 
     a = jnp.abs(Z)
+    axis = jnp.argmax(a, axis=0)
     par = jnp.max(a, axis=0)
-    perp = jnp.sqrt(jnp.maximum(jnp.sum(Z * Z, axis=0) - par * par, 0.0))
+    others = jnp.arange(Z.shape[0])[:, None] != axis[None, :]
+    perp = jnp.sqrt(jnp.sum(jnp.where(others, Z * Z, 0.0), axis=0))  # no |Z|^2 - par^2 cancel
     return jnp.arctan2(perp, par)
 
 

@@ -202,21 +202,27 @@ def servo_power(system: MetriplecticSystem, L: Any) -> jax.Array:
 def axis_angle(L: Any) -> tuple[np.ndarray, np.ndarray]:
     r"""Angle (rad) between :math:`L` and its nearest principal axis, and that axis' index.
 
-    Computed as :math:`\arctan(|L_\perp| / |L_\parallel|)`, accurate down to tiny angles (an
-    arccos of a dot product would lose everything below :math:`\sqrt{\epsilon}`).
+    Computed as :math:`\arctan(|L_\perp| / |L_\parallel|)` with :math:`|L_\perp|^2` summed
+    from the two other components, accurate to rounding at any angle (an arccos of a dot
+    product loses everything below :math:`\sqrt{\epsilon}`, and :math:`|L|^2 - L_\parallel^2`
+    loses a relative :math:`\epsilon/\theta^2`: 1e-4 at :math:`\theta = 10^{-6}`).
     """
     L = np.asarray(L, dtype=float)
-    axis = np.argmax(np.abs(L), axis=-1)
-    par = np.take_along_axis(np.abs(L), axis[..., None], axis=-1)[..., 0]
-    perp = np.sqrt(np.maximum(np.sum(L * L, axis=-1) - par * par, 0.0))
+    a = np.abs(L)
+    axis = np.argmax(a, axis=-1)
+    par = np.take_along_axis(a, axis[..., None], axis=-1)[..., 0]
+    others = np.arange(L.shape[-1]) != axis[..., None]
+    perp = np.sqrt(np.sum(np.where(others, L * L, 0.0), axis=-1))
     return np.arctan2(perp, par), axis
 
 
 def axis_angle_jax(L: jax.Array) -> jax.Array:
     """:func:`axis_angle`'s angle, traceable (for integration events)."""
     a = jnp.abs(L)
+    axis = jnp.argmax(a, axis=-1)
     par = jnp.max(a, axis=-1)
-    perp = jnp.sqrt(jnp.maximum(jnp.sum(L * L, axis=-1) - par * par, 0.0))
+    others = jnp.arange(L.shape[-1]) != axis[..., None]
+    perp = jnp.sqrt(jnp.sum(jnp.where(others, L * L, 0.0), axis=-1))
     return jnp.arctan2(perp, par)
 
 
