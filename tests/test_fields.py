@@ -162,6 +162,22 @@ def test_integral_mean_pairing_and_state_pairing():
     assert grid_of(np.zeros((6, 8)), average=True) == Grid2D(6, 8, average=True)
 
 
+@pytest.mark.parametrize("shape", [(8, 10), (6, 7)])
+def test_spectral_pairing_is_parseval(shape):
+    """<a, b> from rfft2 spectra equals the grid pairing (even and odd n_y), and is a sum of
+    non-negative terms for a = b; weight 2 on the self-conjugate column fails (control)."""
+    g = Grid2D(*shape, average=True)
+    rng = np.random.default_rng(3)
+    a, b = rng.standard_normal((2, *shape))
+    ah, bh = g.fft(a), g.fft(b)
+    ref = float(g.pairing(a, b))
+    assert abs(float(g.spectral_pairing(ah, bh)) - ref) < 100 * EPS * float(
+        np.sqrt(g.pairing(a, a) * g.pairing(b, b)))
+    assert float(g.spectral_pairing(ah, ah)) > 0
+    wrong = float(jnp.sum(2 * (ah.real * bh.real + ah.imag * bh.imag))) * g.cell / a.size
+    assert abs(wrong - ref) > 1e-3 * abs(ref)
+
+
 @pytest.mark.parametrize("average", [False, True])
 def test_variational_gradient_matches_finite_differences(average):
     g = Grid1D(16, L=3.0, average=average)

@@ -608,3 +608,47 @@ def test_collocation_brackets_satisfy_jacobi_only_for_resolved_probes():
                        state1(None), state1(None), state1(None))
     assert smooth[0] < 100 * EPS * smooth[1]
     assert rough[0] > 1e-3 * rough[1]
+
+
+# ------------------------------------------------------------------ fused fields and the solver
+def _composed(system, z):
+    return system.hamiltonian_field(z) + system.dissipative_field(z)
+
+
+def test_ns2d_fused_field_is_the_composed_structure(ns):
+    """vector_field (one pass, six transforms) is J grad H + G(z, grad H) grad S built from the
+    operators, to round-off; a system with another viscosity is far off (negative control)."""
+    system, z = ns
+    fused, composed = system.vector_field(z), _composed(system, z)
+    scale = float(jnp.max(jnp.abs(composed)))
+    assert float(jnp.max(jnp.abs(fused - composed))) < 100 * EPS * scale
+    other = _composed(system.replace(nu=0.0701), z)
+    assert float(jnp.max(jnp.abs(fused - other))) > 1e6 * EPS * scale
+
+
+@pytest.mark.parametrize("B0", [0.0, 0.7])
+def test_mhd2d_fused_field_is_the_composed_structure(mhd, B0):
+    mhd2d, system, z = mhd
+    system = system.replace(B0=B0)
+    fused, composed = system.vector_field(z), _composed(system, z)
+    scale = float(jnp.max(jnp.abs(composed)))
+    assert float(jnp.max(jnp.abs(fused - composed))) < 100 * EPS * scale
+    other = _composed(system.replace(eta=0.0201), z)
+    assert float(jnp.max(jnp.abs(fused - other))) > 1e6 * EPS * scale
+
+
+def test_anderson_least_squares_is_numpys_minimum_norm_solution():
+    """The Picard step's QR + SVD least squares equals NumPy's lstsq (minimum norm), also
+    with the zero columns of an unfilled Anderson history; a dropped column does not."""
+    from metriplectic.integrators.dg_scheme import _min_norm_lstsq
+
+    A = RNG.standard_normal((500, 3))
+    b = RNG.standard_normal(500)
+    for cols in (A, A * [1.0, 1.0, 0.0], np.zeros_like(A),
+                 np.column_stack([A[:, 0], 2 * A[:, 0], A[:, 1]])):
+        ref = np.linalg.lstsq(cols, b, rcond=None)[0]
+        got = np.asarray(_min_norm_lstsq(jnp.asarray(cols), jnp.asarray(b)))
+        assert np.max(np.abs(got - ref)) < 1e3 * EPS * max(1.0, np.max(np.abs(ref)))
+    wrong = np.linalg.lstsq(A[:, :2], b, rcond=None)[0]
+    assert np.max(np.abs(np.asarray(_min_norm_lstsq(jnp.asarray(A), jnp.asarray(b)))[:2]
+                         - wrong)) > 1e-6

@@ -39,7 +39,7 @@ import jax.numpy as jnp
 from .grid import Grid1D, Grid2D
 
 __all__ = ["apply_flux_metric", "jacobiator", "poisson_2d", "poisson_2d_rows",
-           "skew_advection_1d", "skew_part", "linear_skip_zero"]
+           "poisson_2d_rows_hat", "skew_advection_1d", "skew_part", "linear_skip_zero"]
 
 
 def poisson_2d(grid: Grid2D, f: jax.Array, b: jax.Array, *, dealias: bool = True) -> jax.Array:
@@ -68,13 +68,26 @@ def poisson_2d_rows(grid: Grid2D, bs: Sequence[jax.Array],
     :math:`1 + 2` transforms per argument and :math:`2 + 1` per row, since
     :math:`\sum_i P(f_i)b_{j_i} = -D_x(\sum_i f_iD_yb_{j_i}) + D_y(\sum_i f_iD_xb_{j_i})`.
     Each term is antisymmetric (:func:`poisson_2d`); ``c`` are scalars."""
+    bh = grid.fft(jnp.stack(list(bs)))
+    outs = poisson_2d_rows_hat(grid, bh, rows, linear=linear, dealias=dealias)
+    back = grid.ifft(jnp.stack(outs))
+    return [back[r] for r in range(len(rows))]
+
+
+def poisson_2d_rows_hat(grid: Grid2D, bh: jax.Array,
+                        rows: Sequence[Sequence[tuple[jax.Array, int]]], *,
+                        linear: Sequence[Sequence[tuple[Any, int]]] | None = None,
+                        dealias: bool = True) -> list[jax.Array]:
+    r"""The rows of :func:`poisson_2d_rows` as rfft2 spectra, from the spectra ``bh``
+    (``(m, nx, ny//2 + 1)``) of the arguments: :math:`2m` inverse and :math:`2r` forward
+    transforms, so that a caller holding the spectra already (a right-hand side that also
+    needs them for a linear term) adds its own spectral terms before one inverse transform."""
     kx, ky = (jnp.asarray(1j * k) for k in grid._odd())
     mask = jnp.asarray(grid.dealias_mask, dtype=float)
-    bh = grid.fft(jnp.stack(list(bs)))
     if dealias:
         bh = bh * mask
     grads = grid.ifft(jnp.concatenate([bh * kx, bh * ky]))  # (2m, nx, ny): D_x b_j, D_y b_j
-    nb = len(bs)
+    nb = bh.shape[0]
     products = []
     for row in rows:
         qy = sum(f * grads[nb + j] for f, j in row)
@@ -87,8 +100,7 @@ def poisson_2d_rows(grid: Grid2D, bs: Sequence[jax.Array],
         for c, j in (linear[r] if linear is not None else ()):
             oh = oh + c * kx * bh[j]
         outs.append(oh * mask if dealias else oh)
-    back = grid.ifft(jnp.stack(outs))
-    return [back[r] for r in range(len(rows))]
+    return outs
 
 
 def linear_skip_zero(fn: Callable[[Any, Any], Any]) -> Callable[[Any, Any], Any]:

@@ -319,6 +319,26 @@ class Grid2D(_GridBase):
         """The 2/3-rule projector :math:`\\Pi` (symmetric, idempotent)."""
         return self.ifft(self.fft(f) * jnp.asarray(self.dealias_mask, dtype=float))
 
+    def spectral_pairing(self, ah: jax.Array, bh: jax.Array) -> jax.Array:
+        r""":math:`\langle a, b\rangle` from the rfft2 spectra of two real fields (Parseval):
+
+        .. math::
+
+            \langle a, b\rangle = \frac{\Delta\mu}{n_xn_y}\sum_k w_k\,
+            \mathrm{Re}\big(\overline{\hat a_k}\,\hat b_k\big),
+
+        :math:`w_k = 1` on the columns :math:`m_y = 0` and (even :math:`n_y`) :math:`m_y =
+        n_y/2`, which are their own conjugates, and 2 on the others (each stands for itself and
+        its conjugate). Equal to :meth:`pairing` to round-off; for ``ah = bh`` a sum of
+        non-negative terms, so that a quadratic form such as a dissipation rate is never
+        negative by rounding."""
+        w = np.full(self.ny // 2 + 1, 2.0)
+        w[0] = 1.0
+        if self.ny % 2 == 0:
+            w[-1] = 1.0
+        re = ah.real * bh.real + ah.imag * bh.imag
+        return jnp.sum(re * jnp.asarray(w), axis=(-2, -1)) * (self.cell / (self.nx * self.ny))
+
 
 def grid_of(f: Any, *, L: float = TWO_PI, average: bool = False) -> Grid1D | Grid2D:
     """The square-cell periodic grid of side ``L`` on which the array ``f`` lives (from its shape;

@@ -57,16 +57,17 @@ import numpy as np
 import scipy.linalg
 
 from .._jax import enable_x64
-from ..fields.forms import linear_skip_zero, poisson_2d_rows
+from ..fields.forms import linear_skip_zero, poisson_2d_rows, poisson_2d_rows_hat
 from ..fields.grid import Grid2D
 from ..operators import GradientMetric, Operator
 from ._linear import mode_matrix
+from .ns2d import stream_energy
 
 enable_x64()
 
 __all__ = [
     "DEFAULTS", "PROBLEMS", "alfven_eigenvalues", "bath_energy", "cross_helicity", "energy",
-    "entropy", "grid", "kinetic_energy", "linear_mode_eigenvalues", "magnetic_energy",
+    "entropy", "fused_field", "grid", "kinetic_energy", "linear_mode_eigenvalues", "magnetic_energy",
     "mechanical_energy", "metric_apply", "metric_mv", "mhd2d_system",
     "parallel_alfven_amplitudes", "parallel_alfven_wave", "poisson_apply", "poisson_mv", "state",
     "temperature", "viscous_preconditioner",
@@ -89,15 +90,30 @@ def grid(z: Any) -> Grid2D:
 
 
 def kinetic_energy(z: Any, params: Any = None) -> jax.Array:
-    r""":math:`E_K = \tfrac12\langle\varphi, \omega\rangle`."""
-    g = grid(z)
-    return 0.5 * g.pairing(-g.inv_laplacian(z["omega"]), z["omega"])
+    r""":math:`E_K = \tfrac12\langle\varphi, \omega\rangle`
+    (:func:`metriplectic.fluids.ns2d.stream_energy`: its gradient is :math:`\varphi`)."""
+    return stream_energy(z["omega"])
 
 
 def magnetic_energy(z: Any, params: Any = None) -> jax.Array:
-    r""":math:`E_M = \tfrac12\langle\tilde\psi, j\rangle = \tfrac12\langle|b|^2\rangle`."""
-    g = grid(z)
-    return 0.5 * g.pairing(z["psi"], -g.laplacian(z["psi"]))
+    r""":math:`E_M = \tfrac12\langle\tilde\psi, j\rangle = \tfrac12\langle|b|^2\rangle`, with the
+    derivative :math:`dE_M = \langle j, d\tilde\psi\rangle` (:math:`\Delta` is symmetric) as
+    its rule: a gradient costs the two transforms of :math:`j`."""
+    return _current_energy(z["psi"])
+
+
+@jax.custom_jvp
+def _current_energy(psi: jax.Array) -> jax.Array:
+    g = Grid2D(*jnp.shape(psi)[-2:], average=True)
+    return 0.5 * g.pairing(psi, -g.laplacian(psi))
+
+
+@_current_energy.defjvp
+def _current_energy_jvp(primals: Any, tangents: Any) -> tuple[jax.Array, jax.Array]:
+    (psi,), (d_psi,) = primals, tangents
+    g = Grid2D(*jnp.shape(psi)[-2:], average=True)
+    j = -g.laplacian(psi)
+    return 0.5 * g.pairing(psi, j), g.pairing(j, d_psi)
 
 
 def cross_helicity(z: Any, params: Any = None) -> jax.Array:
@@ -154,14 +170,65 @@ _poisson_skip = linear_skip_zero(_poisson_full)
 
 
 def metric_apply(z: Any, h_var: Any, g_var: Any, params: Any) -> dict[str, jax.Array]:
-    r""":math:`G(z, h)g = B(h)^\top WB(h)g` (variational ``h_var``, ``g_var``)."""
+    r""":math:`G(z, h)g = B(h)^\top WB(h)g` (variational ``h_var``, ``g_var``): with
+    :math:`c_1 = Tg_\omega - g_S\varphi` (so that the viscous flux is :math:`\Delta c_1`) and
+    :math:`c_2 = Tg_\psi - g_Sj`, the rows are :math:`\nu\Delta^2c_1`, :math:`\eta c_2` and
+    :math:`-(\nu/T)\langle\Delta\varphi, \Delta c_1\rangle - (\eta/T)\langle j, c_2\rangle`,
+    the first in Fourier space and its pairing by Parseval (three real transforms; as
+    :func:`metriplectic.fluids.ns2d.metric_apply`, :math:`G(z, h)h = 0` exactly and the entropy
+    row at :math:`g = \nabla\mathcal S` is a sum of non-negative terms)."""
     gr = grid(z)
     T, gS = h_var["S"][0], g_var["S"][0]
-    lap_phi, j = gr.laplacian(h_var["omega"]), h_var["psi"]
-    w1 = params["nu"] / T * (T * gr.laplacian(g_var["omega"]) - gS * lap_phi)
-    w2 = params["eta"] / T * (T * g_var["psi"] - gS * j)
-    return {"omega": gr.laplacian(T * w1), "psi": T * w2,
-            "S": jnp.reshape(-gr.pairing(lap_phi, w1) - gr.pairing(j, w2), (1,))}
+    nu, eta = params["nu"], params["eta"]
+    k4 = jnp.asarray(gr.k2 * gr.k2)
+    phi_h, g_h = gr.fft(jnp.stack([h_var["omega"], g_var["omega"]]))
+    c1_h = T * g_h - gS * phi_h
+    c2 = T * g_var["psi"] - gS * h_var["psi"]
+    S_row = -(nu / T) * gr.spectral_pairing(phi_h, k4 * c1_h) - (eta / T) * gr.pairing(
+        h_var["psi"], c2)
+    return {"omega": gr.ifft(nu * k4 * c1_h), "psi": eta * c2, "S": jnp.reshape(S_row, (1,))}
+
+
+def fused_field(z: Any, params: Any, zeta: Any = 1.0) -> dict[str, jax.Array]:
+    r""":math:`\dot z = J\nabla H + \zeta G(z, \nabla H)\nabla\mathcal S` in one pass of twelve
+    real transforms (two forward of :math:`\omega, \tilde\psi`; the two bracket rows from
+    :math:`\hat\varphi = \hat\omega/|k|^2` and :math:`\hat j = |k|^2\hat{\tilde\psi}`, four inverse
+    and four forward; the dissipation :math:`-\nu|k|^4\hat\varphi`, :math:`-\eta\hat j` added in
+    Fourier space; two inverse), :math:`\dot S = \zeta\big((\nu/T)\langle\Delta\varphi,
+    \Delta\varphi\rangle + (\eta/T)\langle j, j\rangle\big)` by Parseval. The same operator as
+    the composed products, to round-off (tested)."""
+    gr = grid(z)
+    nu, eta, B0 = params["nu"], params["eta"], params["B0"]
+    T = temperature(z, params)
+    k2 = gr.k2
+    inv = np.where(k2 > 0, 1.0 / np.where(k2 > 0, k2, 1.0), 0.0)
+    omega, psi = z["omega"], z["psi"]
+    w_h, p_h = gr.fft(jnp.stack([omega, psi]))
+    phi_h, j_h = w_h * jnp.asarray(inv), p_h * jnp.asarray(k2)
+    row_omega, row_psi = poisson_2d_rows_hat(gr, jnp.stack([phi_h, j_h]),
+                                             (((omega, 0), (psi, 1)), ((psi, 0),)),
+                                             linear=(((B0, 1),), ((B0, 0),)))
+    k4 = jnp.asarray(k2 * k2)
+    back = gr.ifft(jnp.stack([row_omega - zeta * nu * k4 * phi_h, row_psi - zeta * eta * j_h]))
+    S_dot = zeta * ((nu / T) * gr.spectral_pairing(phi_h, k4 * phi_h)
+                    + (eta / T) * gr.spectral_pairing(j_h, j_h))
+    return {"omega": back[0], "psi": back[1], "S": jnp.reshape(S_dot, (1,))}
+
+
+@functools.lru_cache(maxsize=1)
+def _system_class() -> type:
+    # a MetriplecticSystem whose vector field is the fused evaluation (one class, so that
+    # systems built separately share compiled programs)
+    from ..system import MetriplecticSystem, _batched
+
+    class MHD2DSystem(MetriplecticSystem):
+        """:class:`~metriplectic.MetriplecticSystem` with :func:`fused_field` as its field."""
+
+        @_batched
+        def vector_field(self, z: jax.Array) -> jax.Array:
+            return self.layout.ravel(fused_field(self._structured(z), self.params, self.zeta))
+
+    return MHD2DSystem
 
 
 def poisson_mv(z: Any, v: Any, params: Any) -> dict[str, jax.Array]:
@@ -207,8 +274,6 @@ def mhd2d_system(n: int = 32, *, nu: float = DEFAULTS["nu"], eta: float = DEFAUL
                  C: float = DEFAULTS["C"], B0: float = DEFAULTS["B0"]) -> Any:
     r"""The :class:`~metriplectic.MetriplecticSystem` on an ``n × n`` grid (state
     ``{"omega", "psi": (n, n), "S": (1,)}``, parameters ``nu``, ``eta``, ``C``, ``B0``)."""
-    from ..system import MetriplecticSystem
-
     Grid2D(n, n)
     for label, value in (("nu", nu), ("eta", eta)):
         if not (math.isfinite(float(value)) and float(value) >= 0):
@@ -217,7 +282,7 @@ def mhd2d_system(n: int = 32, *, nu: float = DEFAULTS["nu"], eta: float = DEFAUL
         raise ValueError(f"C: expected a positive finite heat capacity; got {C!r}")
     if not math.isfinite(float(B0)):
         raise ValueError(f"B0: expected a finite number; got {B0!r}")
-    return MetriplecticSystem(
+    return _system_class()(
         J=_operators()[0],
         G=_operators()[1],
         H=_separable_energy(), S=entropy,

@@ -58,7 +58,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._jax import enable_x64
-from ..fields.forms import linear_skip_zero, poisson_2d
+from ..fields.forms import linear_skip_zero, poisson_2d, poisson_2d_rows_hat
 from ..fields.grid import Grid2D
 from ..operators import GradientMetric, Operator
 
@@ -66,9 +66,10 @@ enable_x64()
 
 __all__ = [
     "DEFAULTS", "PROBLEMS", "bath_energy", "bath_entropy_closed_form", "energy", "enstrophy",
-    "entropy", "grid", "kinetic_energy", "mechanical_energy", "metric_apply", "metric_mv",
-    "ns2d_system", "poisson_apply", "poisson_mv", "random_vorticity", "state", "taylor_green",
-    "taylor_green_energy", "temperature", "velocity", "viscous_preconditioner",
+    "entropy", "fused_field", "grid", "kinetic_energy", "mechanical_energy", "metric_apply",
+    "metric_mv", "ns2d_system", "poisson_apply", "poisson_mv", "random_vorticity", "state",
+    "stream_energy", "taylor_green", "taylor_green_energy", "temperature", "velocity",
+    "viscous_preconditioner",
 ]
 
 #: Parameter defaults: kinematic viscosity and the bath's heat capacity.
@@ -95,9 +96,27 @@ def _stream(g: Grid2D, omega: jax.Array) -> jax.Array:
 
 
 def kinetic_energy(z: Any, params: Any = None) -> jax.Array:
-    r""":math:`E_K = \tfrac12\langle\varphi, \omega\rangle` (box average)."""
-    g = grid(z)
-    return 0.5 * g.pairing(_stream(g, z["omega"]), z["omega"])
+    r""":math:`E_K = \tfrac12\langle\varphi, \omega\rangle` (box average). Its derivative is
+    :math:`dE_K = \langle\varphi, d\omega\rangle` (:math:`\Delta^{-1}` is symmetric), given as
+    the rule of :func:`stream_energy`, so that a gradient costs the two transforms of
+    :math:`\varphi` and not the four of differentiating through them."""
+    return stream_energy(z["omega"])
+
+
+@jax.custom_jvp
+def stream_energy(omega: jax.Array) -> jax.Array:
+    r""":math:`\tfrac12\langle -\Delta^{-1}\omega, \omega\rangle` of a box-averaged field (or a
+    batch of them), with the derivative :math:`\langle\varphi, d\omega\rangle`."""
+    g = Grid2D(*jnp.shape(omega)[-2:], average=True)
+    return 0.5 * g.pairing(_stream(g, omega), omega)
+
+
+@stream_energy.defjvp
+def _stream_energy_jvp(primals: Any, tangents: Any) -> tuple[jax.Array, jax.Array]:
+    (omega,), (d_omega,) = primals, tangents
+    g = Grid2D(*jnp.shape(omega)[-2:], average=True)
+    phi = _stream(g, omega)
+    return 0.5 * g.pairing(phi, omega), g.pairing(phi, d_omega)
 
 
 def enstrophy(z: Any, params: Any = None) -> jax.Array:
@@ -156,15 +175,23 @@ _poisson_skip = linear_skip_zero(_poisson_full)
 def metric_apply(z: Any, h_var: Any, g_var: Any, params: Any) -> dict[str, jax.Array]:
     r""":math:`G(z, h)g = (\nu\Delta a,\ -(\nu/T)\langle\Delta\varphi, a\rangle)`,
     :math:`a = T\Delta g_\omega - g_S\Delta\varphi`, with :math:`\varphi = h_\omega`,
-    :math:`T = h_S` (variational ``h_var`` and ``g_var``)."""
+    :math:`T = h_S` (variational ``h_var`` and ``g_var``).
+
+    In Fourier space, three real transforms: :math:`a = \Delta c` with
+    :math:`c = Tg_\omega - g_S\varphi`, so :math:`\nu\Delta a = \mathcal F^{-1}(\nu|k|^4\hat c)`
+    and the scalar row is the Parseval sum :math:`-(\nu/T)\langle\Delta\varphi, \Delta c\rangle`
+    (:meth:`~metriplectic.fields.grid.Grid2D.spectral_pairing`). For :math:`g = h`,
+    :math:`\hat c = 0` exactly (:math:`G(z, h)h = 0` in floating point); for
+    :math:`g = \nabla\mathcal S = (0, 1)`, :math:`\hat c = -\hat\varphi` and the entropy row
+    :math:`(\nu/T)\sum w_k|k|^4|\hat\varphi_k|^2` is a sum of non-negative terms."""
     gr = grid(z)
     nu = params["nu"]
-    T = h_var["S"][0]
-    lap_phi = gr.laplacian(h_var["omega"])
-    a = T * gr.laplacian(g_var["omega"]) - g_var["S"][0] * lap_phi  # B(h) g
-    w = (nu / T) * a  # W B(h) g
-    return {"omega": gr.laplacian(T * w),  # B^T w
-            "S": jnp.reshape(-gr.pairing(lap_phi, w), (1,))}
+    T, g_S = h_var["S"][0], g_var["S"][0]
+    k4 = jnp.asarray(gr.k2 * gr.k2)
+    phi_h, g_h = gr.fft(jnp.stack([h_var["omega"], g_var["omega"]]))
+    c_h = T * g_h - g_S * phi_h  # B(h) g = Delta c
+    return {"omega": gr.ifft(nu * k4 * c_h),  # B^T W B g = Delta (T (nu/T) Delta c)
+            "S": jnp.reshape(-(nu / T) * gr.spectral_pairing(phi_h, k4 * c_h), (1,))}
 
 
 def poisson_mv(z: Any, v: Any, params: Any) -> dict[str, jax.Array]:
@@ -194,6 +221,44 @@ def _operators() -> tuple[Operator, GradientMetric]:
     return Operator(mv=poisson_mv, name="J"), GradientMetric(metric_mv, name="G")
 
 
+def fused_field(z: Any, params: Any, zeta: Any = 1.0) -> dict[str, jax.Array]:
+    r""":math:`\dot z = J\nabla H + \zeta G(z, \nabla H)\nabla\mathcal S` in one pass of six real
+    transforms (the products :func:`poisson_apply` and :func:`metric_apply` with
+    :math:`\nabla H` formed separately take eleven): :math:`\hat\omega`, then
+    :math:`\hat\varphi = \hat\omega/|k|^2`, the bracket :math:`\Pi P(\omega)\Pi\varphi` from
+    :math:`\hat\varphi` (:func:`~metriplectic.fields.forms.poisson_2d_rows_hat`, two inverse and
+    two forward), the viscous term :math:`-\nu|k|^4\hat\varphi` added in Fourier space and one
+    inverse transform; :math:`\dot S = \zeta(\nu/T)\langle\Delta\varphi, \Delta\varphi\rangle`
+    by Parseval. The same operator as the composed products, to round-off (tested)."""
+    gr = grid(z)
+    nu = params["nu"]
+    T = temperature(z, params)
+    k2 = gr.k2
+    inv = np.where(k2 > 0, 1.0 / np.where(k2 > 0, k2, 1.0), 0.0)
+    phi_h = gr.fft(z["omega"]) * jnp.asarray(inv)
+    (bracket,) = poisson_2d_rows_hat(gr, phi_h[None], (((z["omega"], 0),),))
+    k4 = jnp.asarray(k2 * k2)
+    omega_dot = gr.ifft(bracket - zeta * nu * k4 * phi_h)
+    S_dot = zeta * (nu / T) * gr.spectral_pairing(phi_h, k4 * phi_h)
+    return {"omega": omega_dot, "S": jnp.reshape(S_dot, (1,))}
+
+
+@functools.lru_cache(maxsize=1)
+def _system_class() -> type:
+    # a MetriplecticSystem whose vector field is the fused evaluation (one class, so that
+    # systems built separately share compiled programs)
+    from ..system import MetriplecticSystem, _batched
+
+    class NS2DSystem(MetriplecticSystem):
+        """:class:`~metriplectic.MetriplecticSystem` with :func:`fused_field` as its field."""
+
+        @_batched
+        def vector_field(self, z: jax.Array) -> jax.Array:
+            return self.layout.ravel(fused_field(self._structured(z), self.params, self.zeta))
+
+    return NS2DSystem
+
+
 def viscous_preconditioner(z0: Any, v: Any, dt: Any, params: Any) -> dict[str, jax.Array]:
     r""":math:`M v = \big((1 - \tfrac{\Delta t}{2}\nu\Delta)^{-1}v_\omega,\ v_S\big)`, one division
     per Fourier mode: the inverse of the discrete-gradient residual's Jacobian for the linear
@@ -208,14 +273,12 @@ def ns2d_system(n: int = 32, *, nu: float = DEFAULTS["nu"], C: float = DEFAULTS[
     r"""The :class:`~metriplectic.MetriplecticSystem` on an ``n × n`` grid (state
     ``{"omega": (n, n), "S": (1,)}``, parameters ``nu`` and ``C``), with
     :math:`G(z) = G(z, \nabla H(z))`."""
-    from ..system import MetriplecticSystem
-
     Grid2D(n, n)  # validates n
     if not (math.isfinite(float(nu)) and float(nu) >= 0):
         raise ValueError(f"nu: expected a finite number >= 0; got {nu!r}")
     if not (math.isfinite(float(C)) and float(C) > 0):
         raise ValueError(f"C: expected a positive finite heat capacity; got {C!r}")
-    return MetriplecticSystem(
+    return _system_class()(
         J=_operators()[0],
         G=_operators()[1],
         H=_separable_energy(), S=entropy,

@@ -443,6 +443,21 @@ def _newton_step(
     return z1, info
 
 
+def _min_norm_lstsq(A: jax.Array, b: jax.Array) -> jax.Array:
+    r"""The minimum-norm least-squares solution of :math:`Ax = b` for a tall ``(n, m)`` matrix,
+    :math:`m \ll n`: :math:`A = QR` (Householder, reduced), :math:`R = U\Sigma V^\top`, so
+    :math:`x = V\Sigma^+U^\top Q^\top b`, singular values below
+    :math:`\varepsilon\max(n, m)\,\sigma_1` dropped (:func:`jax.numpy.linalg.lstsq`'s cut).
+    The same solution as ``lstsq`` to round-off, in a quarter of its time (its SVD of the tall
+    matrix cost about as much as the whole residual of a 256^2 Navier-Stokes grid)."""
+    q, r = jnp.linalg.qr(A)
+    u, sv, vt = jnp.linalg.svd(r)
+    cut = _EPS * max(A.shape) * sv[0]
+    keep = sv > cut
+    inv = jnp.where(keep, 1.0 / jnp.where(keep, sv, 1.0), 0.0)
+    return vt.T @ (inv * (u.T @ (q.T @ b)))
+
+
 def _picard_step(
     system: MetriplecticSystem,
     z0: jax.Array,
@@ -544,7 +559,7 @@ def _picard_step(
             dG = jnp.where(fresh, dG.at[col].set(g - g_old), dG)
             # min |f - dF^T gamma|; unfilled (zero) columns get zero weight from the
             # minimum-norm least-squares solution
-            gamma = jnp.linalg.lstsq(dF.T, f)[0]
+            gamma = _min_norm_lstsq(dF.T, f)
             x_new = g - dG.T @ gamma
             x_new = jnp.where(jnp.all(jnp.isfinite(x_new)), x_new, g)
         else:
