@@ -1,21 +1,30 @@
-"""Per-step cost of 2D Navier-Stokes at 256^2: the engine's ``rk4`` and ``dg`` paths (what
+"""Per-step cost of 2D Navier-Stokes: the engine's ``rk4`` and ``dg`` paths (what
 ``metriplectic fluid turbulence --method rk4|dg`` runs) against a pseudo-spectral RK4 step
-written in plain NumPy as a user would.
+written in plain NumPy as a user would, at 256^2; the 512^2 step against the 256^2 one, the
+peak memory at 512^2 and 1024^2 (a child process per size), and the FFT floor.
 
 Each time is the difference of two runs with different step counts and the same number of
-saved records (one compiled program), so compilation and fixed overheads cancel::
+saved records (one compiled program), so compilation and fixed overheads cancel; the minimum
+over ``--repeats`` such differences is printed (the machine is shared)::
 
-    .venv/bin/python benchmarks/bench_fluid.py [--grid 256] [--steps 10 30] [--mhd]
+    .venv/bin/python benchmarks/bench_fluid.py [--grid 256] [--steps 4 12] [--repeats 3]
+        [--sizes 512 1024] [--mhd]
 
-``dg`` also prints the nonlinear iterations per step (Picard, the CLI's settings), the energy
-drift and the smallest entropy increment; ``--mhd`` adds the Orszag-Tang MHD step and its
-ratio to the Navier-Stokes step of the same method.
+The floor: an RK4 step needs 20 real 2D FFTs (4 inverse and 1 forward per right-hand side on
+a spectral state), timed here with NumPy's FFT at 256^2; the floor fraction is that time over
+the engine's rk4 step. ``dg`` also prints the nonlinear iterations per step (Picard, the CLI's
+settings), the energy drift and the smallest entropy increment; ``--mhd`` adds the Orszag-Tang
+MHD step and its ratio to the Navier-Stokes step of the same method.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import resource
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -85,39 +94,94 @@ def _engine(method: str, n: int, steps: int, rows: int, physics: str = "ns") -> 
     return wall, traj.stats.get("iterations", 0), traj
 
 
+def _per_step(run, s1: int, s2: int, repeats: int) -> tuple[float, tuple]:
+    """The smallest (t(s2) - t(s1)) / (s2 - s1) over ``repeats``, and the last runs' outputs."""
+    best, last = float("inf"), None
+    for _ in range(repeats):
+        w1, *o1 = run(s1)
+        w2, *o2 = run(s2)
+        best = min(best, (w2 - w1) / (s2 - s1))
+        last = (o1, o2)
+    return best, last
+
+
+def numpy_fft_floor(n: int, repeats: int = 5) -> float:
+    """Seconds for the 20 real 2D FFTs of one RK4 step (16 inverse, 4 forward) in NumPy."""
+    x = np.random.default_rng(0).standard_normal((n, n))
+    xh = np.fft.rfft2(x)
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(4):
+            for _ in range(4):
+                np.fft.irfft2(xh, s=(n, n))
+            np.fft.rfft2(x)
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def _engine_per_step(method: str, n: int, s1: int, s2: int, repeats: int,
+                     physics: str = "ns") -> tuple[float, float, object]:
+    _engine(method, n, s1, s1, physics)  # compile
+    per, ((i1, _), (i2, traj)) = _per_step(lambda s: _engine(method, n, s, s1, physics),
+                                           s1, s2, repeats)
+    return per, (i2 - i1) / (s2 - s1), traj
+
+
+def child(n: int, s1: int, s2: int, methods: list[str]) -> None:
+    """One grid size in this process: per-step times and the peak resident memory (JSON)."""
+    out: dict = {"grid": n}
+    for method in methods:
+        out[method] = _engine_per_step(method, n, s1, s2, 1)[0]
+    out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps(out))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grid", type=int, default=256)
-    ap.add_argument("--steps", type=int, nargs=2, default=(10, 30))
+    ap.add_argument("--steps", type=int, nargs=2, default=(4, 12))
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--sizes", type=int, nargs="*", default=(512, 1024),
+                    help="grids run in a child process each, for time and peak memory")
+    ap.add_argument("--big-steps", type=int, nargs=2, default=(2, 4),
+                    help="step counts of the child runs")
     ap.add_argument("--mhd", action="store_true", help="also the MHD (Orszag-Tang) step")
+    ap.add_argument("--child", type=int, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--methods", nargs="*", default=("rk4", "dg"), help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.child is not None:
+        child(a.child, *a.big_steps, list(a.methods))
+        return
     n, (s1, s2) = a.grid, a.steps
     from metriplectic.fluids import ns2d
 
     omega = np.asarray(ns2d.random_vorticity(n, seed=0)["omega"])
     numpy_ns2d_rk4(omega, 0.01, 0.005, 1)
-    t1 = time.perf_counter()
-    numpy_ns2d_rk4(omega, 0.01, 0.005, s1)
-    t2 = time.perf_counter()
-    numpy_ns2d_rk4(omega, 0.01, 0.005, s2)
-    t3 = time.perf_counter()
-    base = ((t3 - t2) - (t2 - t1)) / (s2 - s1)
-    print(f"grid {n}^2, dt 0.005, steps {s1} and {s2}, load average "
+
+    def numpy_run(steps: int) -> tuple[float]:
+        start = time.perf_counter()
+        numpy_ns2d_rk4(omega, 0.01, 0.005, steps)
+        return (time.perf_counter() - start,)
+
+    base = _per_step(numpy_run, s1, s2, a.repeats)[0]
+    floor = numpy_fft_floor(n)
+    print(f"grid {n}^2, dt 0.005, steps {s1} and {s2}, minimum of {a.repeats}, load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     print(f"numpy RK4 (user-written)   {base * 1e3:9.2f} ms/step")
-    rows = s1
+    print(f"20 real 2D FFTs (numpy)    {floor * 1e3:9.2f} ms      floor/numpy step "
+          f"{floor / base:5.2f}")
     per_ns = {}
     for physics in ("ns", "mhd") if a.mhd else ("ns",):
         for method in ("rk4", "dg"):
-            _engine(method, n, s1, rows, physics)  # compile
-            w1, i1, _ = _engine(method, n, s1, rows, physics)
-            w2, i2, traj = _engine(method, n, s2, rows, physics)
-            per = (w2 - w1) / (s2 - s1)
+            per, its, traj = _engine_per_step(method, n, s1, s2, a.repeats, physics)
             line = (f"{physics:3s} {method:3s}                {per * 1e3:9.2f} ms/step  "
                     f"ratio to numpy RK4 {per / base:6.2f}")
+            if method == "rk4" and physics == "ns":
+                line += f"  FFT floor reached {floor / per:5.2f}"
             if method == "dg":
                 H = np.asarray(traj.energy)
-                line += (f"  iterations/step {(i2 - i1) / (s2 - s1):5.2f}  "
+                line += (f"  iterations/step {its:5.2f}  "
                          f"max |dH|/H {np.max(np.abs(H - H[0])) / abs(H[0]):.1e}  "
                          f"min dS {np.min(np.diff(np.asarray(traj.entropy))):.1e}")
             if physics == "ns":
@@ -125,6 +189,22 @@ def main() -> None:
             else:
                 line += f"  ratio to NS {method} {per / per_ns[method]:5.2f}"
             print(line, flush=True)
+    rss = {}
+    for size in a.sizes:
+        cmd = [sys.executable, __file__, "--child", str(size), "--big-steps",
+               *map(str, a.big_steps)]
+        res = json.loads(subprocess.run(cmd, check=True, capture_output=True,
+                                        text=True).stdout.strip().splitlines()[-1])
+        rss[size] = res["peak_rss_mb"]
+        line = f"ns  {size}^2: peak RSS {res['peak_rss_mb']:8.0f} MB"
+        for method in ("rk4", "dg"):
+            line += f"  {method} {res[method] * 1e3:9.1f} ms/step"
+            if method in per_ns:
+                line += f" ({res[method] / per_ns[method]:5.2f}x the {n}^2 step)"
+        print(line, flush=True)
+    if len(rss) >= 2:
+        (sa, ra), (sb, rb) = sorted(rss.items())[-2:]
+        print(f"RSS growth {sa}^2 -> {sb}^2: {(rb - ra) / 1024:.3f} GB")
 
 
 if __name__ == "__main__":

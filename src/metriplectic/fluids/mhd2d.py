@@ -67,7 +67,8 @@ enable_x64()
 
 __all__ = [
     "DEFAULTS", "PROBLEMS", "alfven_eigenvalues", "bath_energy", "cross_helicity", "energy",
-    "entropy", "fused_field", "grid", "kinetic_energy", "linear_mode_eigenvalues", "magnetic_energy",
+    "entropy", "fused_field", "grid", "kinetic_energy", "linear_mode_eigenvalues",
+    "magnetic_energy",
     "mechanical_energy", "metric_apply", "metric_mv", "mhd2d_system",
     "parallel_alfven_amplitudes", "parallel_alfven_wave", "poisson_apply", "poisson_mv", "state",
     "temperature", "viscous_preconditioner",

@@ -338,6 +338,8 @@ def random_vorticity(n: int, *, seed: int = 0, k_min: float = 2.0, k_max: float 
     kx, ky, a, b, k2 = kx[keep], ky[keep], a[keep], b[keep], k2[keep]
     scale = math.sqrt(energy / float(np.sum((a**2 + b**2) / (4 * k2))))
     X, Y = Grid2D(n, n).xy
-    phase = kx[:, None, None] * X + ky[:, None, None] * Y
-    omega = np.tensordot(a, np.cos(phase), 1) + np.tensordot(b, np.sin(phase), 1)
+    omega = np.zeros((n, n))
+    for kxi, kyi, ai, bi in zip(kx, ky, a, b, strict=True):  # one mode at a time: O(n^2) memory
+        phase = kxi * X + kyi * Y
+        omega += ai * np.cos(phase) + bi * np.sin(phase)
     return state(scale * omega)
