@@ -82,8 +82,8 @@ def poisson_2d_rows_hat(grid: Grid2D, bh: jax.Array,
     (``(m, nx, ny//2 + 1)``) of the arguments: :math:`2m` inverse and :math:`2r` forward
     transforms, so that a caller holding the spectra already (a right-hand side that also
     needs them for a linear term) adds its own spectral terms before one inverse transform."""
-    kx, ky = (jnp.asarray(1j * k) for k in grid._odd())
-    mask = jnp.asarray(grid.dealias_mask, dtype=float)
+    m = grid.multipliers()
+    kx, ky, mask = m["ikx"], m["iky"], m["mask"]
     if dealias:
         bh = bh * mask
     grads = grid.ifft(jnp.concatenate([bh * kx, bh * ky]))  # (2m, nx, ny): D_x b_j, D_y b_j

@@ -279,6 +279,26 @@ class Grid2D(_GridBase):
             ky = np.where(my == self.ny // 2, 0.0, ky)
         return kx, ky
 
+    def multipliers(self) -> dict[str, jax.Array]:
+        r"""The Fourier multipliers of the rfft2 modes, built inside the trace from ``iota``
+        in the broadcastable shapes ``(nx, 1)``, ``(1, ny//2 + 1)`` and their product:
+        ``ikx``, ``iky`` (:math:`\mathrm ik` with the Nyquist modes dropped), ``k2``
+        (:math:`|k|^2`), ``inv_k2`` (:math:`1/|k|^2`, 0 for the mean), ``mask`` (the 2/3 rule).
+        The same numbers as :attr:`k`, :attr:`k2`, :attr:`dealias_mask`; built this way because a
+        NumPy array of the grid's size becomes a literal of the compiled program, which costs
+        several times its size in compilation memory (at 1024^2 the vector field alone took
+        +320 MB to compile with literals)."""
+        mx = jnp.arange(self.nx, dtype=jnp.float64)
+        mx = jnp.where(mx < (self.nx + 1) // 2, mx, mx - self.nx)[:, None]
+        my = jnp.arange(self.ny // 2 + 1, dtype=jnp.float64)[None, :]
+        kx, ky = TWO_PI / self.Lx * mx, TWO_PI / self.Ly * my
+        ox = jnp.where(mx == -(self.nx // 2), 0.0, kx) if self.nx % 2 == 0 else kx
+        oy = jnp.where(my == self.ny // 2, 0.0, ky) if self.ny % 2 == 0 else ky
+        k2 = kx**2 + ky**2
+        inv = jnp.where(k2 > 0, 1.0 / jnp.where(k2 > 0, k2, 1.0), 0.0)
+        mask = ((3 * jnp.abs(mx) < self.nx) & (3 * my < self.ny)).astype(jnp.float64)
+        return {"ikx": 1j * ox, "iky": 1j * oy, "k2": k2, "inv_k2": inv, "mask": mask}
+
     def fft(self, f: jax.Array) -> jax.Array:
         return jnp.fft.rfft2(f, axes=(-2, -1))
 
@@ -287,27 +307,25 @@ class Grid2D(_GridBase):
 
     def deriv_x(self, f: jax.Array) -> jax.Array:
         r""":math:`D_x f` (Nyquist mode dropped; antisymmetric)."""
-        return self.ifft(self.fft(f) * jnp.asarray(1j * self._odd()[0]))
+        return self.ifft(self.fft(f) * self.multipliers()["ikx"])
 
     def deriv_y(self, f: jax.Array) -> jax.Array:
         r""":math:`D_y f` (Nyquist mode dropped; antisymmetric)."""
-        return self.ifft(self.fft(f) * jnp.asarray(1j * self._odd()[1]))
+        return self.ifft(self.fft(f) * self.multipliers()["iky"])
 
     def grad(self, f: jax.Array) -> tuple[jax.Array, jax.Array]:
         """:math:`(D_x f, D_y f)` with one forward transform."""
         fh = self.fft(f)
-        kx, ky = self._odd()
-        return self.ifft(fh * jnp.asarray(1j * kx)), self.ifft(fh * jnp.asarray(1j * ky))
+        m = self.multipliers()
+        return self.ifft(fh * m["ikx"]), self.ifft(fh * m["iky"])
 
     def laplacian(self, f: jax.Array) -> jax.Array:
         r""":math:`\Delta f = \mathcal F^{-1}(-|k|^2\hat f)` (symmetric)."""
-        return self.ifft(self.fft(f) * jnp.asarray(-self.k2))
+        return self.ifft(self.fft(f) * -self.multipliers()["k2"])
 
     def inv_laplacian(self, f: jax.Array) -> jax.Array:
         r""":math:`\Delta^{-1} f` on the zero-mean subspace; the mean mode is set to zero."""
-        k2 = self.k2
-        inv = np.where(k2 > 0, -1.0 / np.where(k2 > 0, k2, 1.0), 0.0)
-        return self.ifft(self.fft(f) * jnp.asarray(inv))
+        return self.ifft(self.fft(f) * -self.multipliers()["inv_k2"])
 
     @property
     def dealias_mask(self) -> np.ndarray:
@@ -317,7 +335,7 @@ class Grid2D(_GridBase):
 
     def dealias(self, f: jax.Array) -> jax.Array:
         """The 2/3-rule projector :math:`\\Pi` (symmetric, idempotent)."""
-        return self.ifft(self.fft(f) * jnp.asarray(self.dealias_mask, dtype=float))
+        return self.ifft(self.fft(f) * self.multipliers()["mask"])
 
     def spectral_pairing(self, ah: jax.Array, bh: jax.Array) -> jax.Array:
         r""":math:`\langle a, b\rangle` from the rfft2 spectra of two real fields (Parseval):

@@ -181,7 +181,8 @@ def metric_apply(z: Any, h_var: Any, g_var: Any, params: Any) -> dict[str, jax.A
     gr = grid(z)
     T, gS = h_var["S"][0], g_var["S"][0]
     nu, eta = params["nu"], params["eta"]
-    k4 = jnp.asarray(gr.k2 * gr.k2)
+    k2 = gr.multipliers()["k2"]
+    k4 = k2 * k2
     phi_h, g_h = gr.fft(jnp.stack([h_var["omega"], g_var["omega"]]))
     c1_h = T * g_h - gS * phi_h
     c2 = T * g_var["psi"] - gS * h_var["psi"]
@@ -201,15 +202,15 @@ def fused_field(z: Any, params: Any, zeta: Any = 1.0) -> dict[str, jax.Array]:
     gr = grid(z)
     nu, eta, B0 = params["nu"], params["eta"], params["B0"]
     T = temperature(z, params)
-    k2 = gr.k2
-    inv = np.where(k2 > 0, 1.0 / np.where(k2 > 0, k2, 1.0), 0.0)
+    m = gr.multipliers()
+    k2 = m["k2"]
     omega, psi = z["omega"], z["psi"]
     w_h, p_h = gr.fft(jnp.stack([omega, psi]))
-    phi_h, j_h = w_h * jnp.asarray(inv), p_h * jnp.asarray(k2)
+    phi_h, j_h = w_h * m["inv_k2"], p_h * k2
     row_omega, row_psi = poisson_2d_rows_hat(gr, jnp.stack([phi_h, j_h]),
                                              (((omega, 0), (psi, 1)), ((psi, 0),)),
                                              linear=(((B0, 1),), ((B0, 0),)))
-    k4 = jnp.asarray(k2 * k2)
+    k4 = k2 * k2
     back = gr.ifft(jnp.stack([row_omega - zeta * nu * k4 * phi_h, row_psi - zeta * eta * j_h]))
     S_dot = zeta * ((nu / T) * gr.spectral_pairing(phi_h, k4 * phi_h)
                     + (eta / T) * gr.spectral_pairing(j_h, j_h))
@@ -264,7 +265,7 @@ def viscous_preconditioner(z0: Any, v: Any, dt: Any, params: Any) -> dict[str, j
     the Crank-Nicolson matrix of the linear dissipation inverted, for
     :class:`metriplectic.Picard`, which then contracts with the ideal part only."""
     gr = grid(z0)
-    k2 = jnp.asarray(gr.k2)
+    k2 = gr.multipliers()["k2"]
     inv_nu = 1.0 / (1.0 + 0.5 * dt * params["nu"] * k2)
     inv_eta = 1.0 / (1.0 + 0.5 * dt * params["eta"] * k2)
     return {"omega": gr.ifft(gr.fft(v["omega"]) * inv_nu),

@@ -187,7 +187,8 @@ def metric_apply(z: Any, h_var: Any, g_var: Any, params: Any) -> dict[str, jax.A
     gr = grid(z)
     nu = params["nu"]
     T, g_S = h_var["S"][0], g_var["S"][0]
-    k4 = jnp.asarray(gr.k2 * gr.k2)
+    k2 = gr.multipliers()["k2"]
+    k4 = k2 * k2
     phi_h, g_h = gr.fft(jnp.stack([h_var["omega"], g_var["omega"]]))
     c_h = T * g_h - g_S * phi_h  # B(h) g = Delta c
     return {"omega": gr.ifft(nu * k4 * c_h),  # B^T W B g = Delta (T (nu/T) Delta c)
@@ -233,11 +234,11 @@ def fused_field(z: Any, params: Any, zeta: Any = 1.0) -> dict[str, jax.Array]:
     gr = grid(z)
     nu = params["nu"]
     T = temperature(z, params)
-    k2 = gr.k2
-    inv = np.where(k2 > 0, 1.0 / np.where(k2 > 0, k2, 1.0), 0.0)
-    phi_h = gr.fft(z["omega"]) * jnp.asarray(inv)
+    m = gr.multipliers()
+    k2 = m["k2"]
+    phi_h = gr.fft(z["omega"]) * m["inv_k2"]
     (bracket,) = poisson_2d_rows_hat(gr, phi_h[None], (((z["omega"], 0),),))
-    k4 = jnp.asarray(k2 * k2)
+    k4 = k2 * k2
     omega_dot = gr.ifft(bracket - zeta * nu * k4 * phi_h)
     S_dot = zeta * (nu / T) * gr.spectral_pairing(phi_h, k4 * phi_h)
     return {"omega": omega_dot, "S": jnp.reshape(S_dot, (1,))}
@@ -265,7 +266,7 @@ def viscous_preconditioner(z0: Any, v: Any, dt: Any, params: Any) -> dict[str, j
     viscous part (the Crank-Nicolson matrix), for :class:`metriplectic.Picard`. Picard then
     contracts with the advection only, at the rate :math:`\approx\Delta t\,\max|u|\,k_\max`."""
     gr = grid(z0)
-    inv = 1.0 / (1.0 + 0.5 * dt * params["nu"] * jnp.asarray(gr.k2))
+    inv = 1.0 / (1.0 + 0.5 * dt * params["nu"] * gr.multipliers()["k2"])
     return {"omega": gr.ifft(gr.fft(v["omega"]) * inv), "S": v["S"]}
 
 
