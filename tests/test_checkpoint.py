@@ -123,24 +123,44 @@ def _interrupt_after_checkpoints(monkeypatch, k):
     monkeypatch.setattr(ck, "write_partial", dying)
 
 
+def _interrupt_after_writes(monkeypatch, k):
+    """Make a run die right after its k-th atomic file write (a kill between two segments of
+    :func:`metriplectic.checkpoint.integrate_checkpointed`)."""
+    import contextlib
+
+    import metriplectic.io as io
+
+    real, calls = io.atomic_path, {"n": 0}
+
+    @contextlib.contextmanager
+    def dying(*args, **kwargs):
+        with real(*args, **kwargs) as tmp:
+            yield tmp
+        calls["n"] += 1
+        if calls["n"] == k:
+            raise _Killed
+
+    monkeypatch.setattr(io, "atomic_path", dying)
+
+
 @pytest.mark.parametrize("method", ["discrete-gradient", "heun"])
 def test_landau_interrupted_run_resumes_bit_for_bit(tmp_path, monkeypatch, method):
-    from metriplectic.checkpoint import read_partial
-    from metriplectic.landau.driver import run_record, setup, simulate
+    from metriplectic.checkpoint import read_checkpoint
+    from metriplectic.landau.driver import setup, simulate
 
     p = setup("bkw2d", 6)
     args = (p, method, 0.01, 0.6, 7)
     whole = simulate(*args, checkpoint=tmp_path / "whole.nc")
     part = tmp_path / "part.nc"
     with monkeypatch.context() as mp_:
-        _interrupt_after_checkpoints(mp_, 3)
+        _interrupt_after_writes(mp_, 3)
         with pytest.raises(_Killed):
             simulate(*args, checkpoint=part)
-    ds, complete = read_partial(part, run_record(*args))
-    assert not complete and ds["velocity"].shape[0] == 4  # t0 and three saved intervals
+    traj, _, complete = read_checkpoint(part, "landau")
+    assert not complete and traj.t.shape[0] == 4  # t0 and three saved intervals
     resumed = simulate(*args, checkpoint=part, resume=True)
     np.testing.assert_array_equal(resumed.v, whole.v)  # bit for bit
-    assert resumed.stats["resumed_from_t"] == pytest.approx(0.3)
+    assert resumed.trajectory.stats["resumed_from_t"] == pytest.approx(0.3)
     # the checkpointed run is the run itself: Heun's method written out, step by step
     if method == "heun":
         f, v, rows = p.compiled("field"), np.asarray(p.v0), [np.asarray(p.v0)]
@@ -160,7 +180,7 @@ def test_landau_cli_resume_and_refusals(tmp_path, capsys, monkeypatch):
     out = tmp_path / "l.nc"
     argv = ["landau", "bkw2d", "--n", "6", "--t-end", "0.6", "--n-save", "6", "--out", str(out)]
     with monkeypatch.context() as mp_:
-        _interrupt_after_checkpoints(mp_, 2)
+        _interrupt_after_writes(mp_, 2)
         with pytest.raises(_Killed):
             main(argv)
     with xr.open_dataset(out, engine="h5netcdf") as ds:

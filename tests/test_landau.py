@@ -16,10 +16,10 @@ import pytest
 from conftest import EPS, loglog_slope
 
 from metriplectic.landau.cases import CASES
-from metriplectic.landau.driver import setup, simulate
+from metriplectic.landau.driver import setup, simulate, solver
 from metriplectic.landau.entropy import Grid, blob_density, blob_entropy, particle_entropy
-from metriplectic.landau.kernel import apply_metric, moment_apply, pair_apply
-from metriplectic.landau.step import make_dg_advance, solve_explicit
+from metriplectic.landau.kernel import apply_metric, kernel_matrix, moment_apply, pair_apply
+from metriplectic.landau.system import landau_system
 
 
 def numpy_metric(v, w, C, gamma, broken=0.0):
@@ -122,6 +122,19 @@ def test_negative_control_kernel_not_annihilating(rng):
     assert degeneracy(G, (w[:, None] * v).ravel()) > 1e-3  # only the degeneracy check catches it
 
 
+def test_kernel_matrix_is_c_times_z_to_the_gamma_times_the_projector():
+    """A(z) = C |z|^gamma (|z|^2 I - z z^T): A z = 0, and on a vector orthogonal to z it is
+    C |z|^(gamma + 2)."""
+    z = np.array([1.0, -2.0, 0.5])
+    r = np.linalg.norm(z)
+    for gamma in (0.0, -3.0, 1.5):
+        A = kernel_matrix(z, 0.3, gamma)
+        np.testing.assert_allclose(A @ z, 0.0, atol=1e-14 * r ** (gamma + 3))
+        y = np.cross(z, [0.0, 0.0, 1.0])
+        np.testing.assert_allclose(A @ y, 0.3 * r ** (gamma + 2) * y, rtol=1e-14)
+    assert not np.any(kernel_matrix(np.zeros(3), 0.3, -3.0))  # the pair i = j
+
+
 def test_sharded_pair_sum_on_two_host_devices():
     code = textwrap.dedent("""
         import json, numpy as np, jax
@@ -170,6 +183,23 @@ def test_blob_entropy_is_the_potential_of_the_published_force(rng):
     assert np.abs(other - force).max() > 1e-3 * np.abs(force).max()
 
 
+def test_blob_density_on_the_grid_is_the_gaussian_sum_at_its_centres():
+    """The separable (tensor-product) blob density equals sum_q w_q psi(x - v_q) evaluated
+    point by point, for an anisotropic cloud (each axis its own spread and offset)."""
+    from metriplectic.landau.entropy import particle_density
+
+    rng = np.random.default_rng(3)
+    for d in (2, 3):
+        grid = Grid(-3.0, 3.0, 5, d)
+        v = rng.normal(size=(40, d)) * np.array([0.5, 1.0, 1.5][:d]) + np.array(
+            [0.7, -0.4, 0.1][:d])
+        w = rng.uniform(0.2, 1.0, 40)
+        f = np.asarray(blob_density(jnp.asarray(v), jnp.asarray(w), grid, 0.3))
+        direct = np.asarray(particle_density(jnp.asarray(grid.points()), jnp.asarray(v),
+                                             jnp.asarray(w), 0.3)).reshape((5,) * d)
+        np.testing.assert_allclose(f, direct, rtol=1e-13, atol=1e-15 * direct.max())
+
+
 def test_particle_entropy_matches_numpy(rng):
     v = rng.normal(size=(50, 2))
     w = rng.uniform(0.1, 1, 50) / 50
@@ -185,49 +215,98 @@ def test_particle_entropy_matches_numpy(rng):
     assert abs(float(g[3, 1]) - fd) < 1e-7 * max(1.0, abs(fd))
 
 
-# ------------------------------------------------------------------ integrators
+# ------------------------------------------------------------------ the discrete gradient
 
-def _one_dg_step(p, dt, apply_G=None):
-    adv = make_dg_advance(apply_G, p.S, jnp.asarray(p.w)) if apply_G else p.dg_advance()
-    v0 = jnp.asarray(p.v0)
-    v1, st = adv(v0, jnp.asarray(dt), 1)
-    H0, H1 = float(p.H(v0)), float(p.H(v1))
-    pscale = float(p.w @ np.linalg.norm(p.v0, axis=1))
-    dP = float(np.abs(np.asarray(p.P(v1) - p.P(v0))).max()) / pscale
-    return abs(H1 - H0) / H0, dP, float(p.S(v1) - p.S(v0)), st
+@pytest.fixture(scope="module")
+def one_step():
+    """One engine step (discrete gradient, Newton-Krylov) of each case/entropy, dt = 0.01."""
+    import metriplectic as mp
+
+    out = {}
+
+    def run(case, entropy, n=10, dt=0.01):
+        key = (case, entropy, n, dt)
+        if key not in out:
+            p = setup(case, n, entropy=entropy)
+            system, v0 = landau_system(problem=p)
+            tr = mp.integrate(system, v0, p.case.t0 + dt, t0=p.case.t0, dt=dt, n_save=1,
+                              method="discrete-gradient", solver=solver())
+            out[key] = p, system, v0, tr.z[-1].reshape(v0.shape), tr
+        return out[key]
+
+    return run
 
 
 @pytest.mark.parametrize("case,entropy", [("bkw2d", "blob"), ("bkw2d", "particles"),
                                           ("coulomb-two-gaussians", "blob"),
                                           ("coulomb-two-gaussians", "particles")])
-def test_dg_step_conserves_and_increases_entropy(case, entropy):
-    p = setup(case, 10, entropy=entropy)
-    dH, dP, dS, st = _one_dg_step(p, 0.01)
-    assert dH < 1e-13
-    assert dP < 1e-14
-    assert dS > 0
-    assert int(st["newton"]) <= 10
+def test_dg_step_conserves_and_increases_entropy(one_step, case, entropy):
+    p, _, v0, v1, tr = one_step(case, entropy)
+    v0, v1 = jnp.asarray(v0), jnp.asarray(v1)
+    H0, H1 = float(p.H(v0)), float(p.H(v1))
+    pscale = float(p.w @ np.linalg.norm(p.v0, axis=1))
+    assert abs(H1 - H0) / H0 < 1e-13
+    assert float(np.abs(np.asarray(p.P(v1) - p.P(v0))).max()) / pscale < 1e-14
+    assert float(p.S(v1) - p.S(v0)) > 0
+    assert tr.stats["newton_iterations_max"] <= 10
 
 
-def test_dg_negative_control_metric_without_degeneracy():
-    p = setup("bkw2d", 6)
+def _weighted_residual(p, v0, v1, dt, weighted=True):
+    r"""R(v1) = v1 - v0 - dt G(vm) (grad S(vm) + coef W dv): the particle scheme in velocities,
+    written out (``weighted=False``: the Euclidean correction coef dv of the same form)."""
+    w = jnp.asarray(p.w)[:, None]
+    dv, vm = v1 - v0, 0.5 * (v0 + v1)
+    g = jax.grad(p.S)(vm)
+    m = w if weighted else jnp.ones_like(w)
+    coef = (p.S(v1) - p.S(v0) - jnp.sum(g * dv)) / jnp.sum(m * dv * dv)
+    return v1 - v0 - dt * p.apply_G(vm, g + coef * m * dv)
 
-    def broken(v, u):  # symmetric PSD addition that does not annihilate grad H
-        return p.apply_G(v, u) + 0.05 * u / jnp.asarray(p.w)[:, None]
 
-    dH, dP, dS, _ = _one_dg_step(p, 0.01, broken)
-    assert dH > 1e-6
+@pytest.mark.parametrize("case", ["bkw2d", "coulomb-two-gaussians"])
+def test_engine_step_is_the_weighted_particle_scheme(one_step, case):
+    """The engine's discrete gradient with the system's pairing W = diag(w) is the particle
+    scheme's: its step solves that scheme's equation, written out here, to round-off, and not
+    the equation with the Euclidean correction (the negative control)."""
+    p, _, v0, v1, _ = one_step(case, "blob")
+    v0, v1 = jnp.asarray(v0), jnp.asarray(v1)
+    w = p.w[:, None]
+
+    def energy_norm(x):  # relative to |v1|_W, the norm the energy error is measured in
+        return float(np.sqrt(np.sum(w * x * x) / np.sum(w * np.asarray(v1) ** 2)))
+
+    r_w = energy_norm(np.asarray(_weighted_residual(p, v0, v1, 0.01)))
+    r_e = energy_norm(np.asarray(_weighted_residual(p, v0, v1, 0.01, weighted=False)))
+    # the written-out residual carries the cancellation of S(v1) - S(v0) - grad S . dv
+    # divided by dv.W dv (~1e-5): 1e-13 measured on bkw2d, 2e-14 on the Coulomb case
+    assert r_w < 1e-12, r_w
+    assert r_e > 1e3 * r_w, (r_e, r_w)
+
+
+def test_energy_is_conserved_by_the_metric_not_only_the_projection(one_step):
+    """h.Phi = 0 for the plain midpoint field (no projection) of the Landau metric, whose
+    degeneracy G grad H = 0 holds at every state; a symmetric PSD metric without it (negative
+    control) gives h.Phi of the size of the field."""
+    import metriplectic as mp
+    from metriplectic.integrators.dg_scheme import _discrete_field, _energy_gradient
+
+    p, system, v0, v1, _ = one_step("bkw2d", "blob")
+    mv = system.metric_op.mv
+    broken = mp.MetriplecticSystem(
+        J=None, G=mp.Operator(lambda z, u, prm: mv(z, u, prm) + 0.05 * u / prm["w"][:, None]),
+        H=system.energy_fn, S=system.entropy_fn, shape=v0.shape, params=system.params)
+    a, b = jnp.asarray(v0).ravel(), jnp.asarray(v1).ravel()
+    for sys_, small in ((system, True), (broken, False)):
+        h = _energy_gradient(sys_, a, b)
+        phi = _discrete_field(sys_, a, b, enforce=False)
+        rel = abs(float(h @ phi)) / float(jnp.linalg.norm(h) * jnp.linalg.norm(phi))
+        assert (rel < 1e-14) if small else (rel > 1e-3), rel
 
 
 def test_explicit_conserves_momentum_not_energy():
-    p = setup("bkw2d", 10)
-    v0 = jnp.asarray(p.v0)
-    vs = np.asarray(solve_explicit(p.compiled("field"), v0, 0.0, jnp.asarray([0.0, 0.2]), 0.02,
-                                   "euler"))
-    H0, H1 = float(p.H(vs[0])), float(p.H(vs[-1]))
-    pscale = float(p.w @ np.linalg.norm(p.v0, axis=1))
-    assert np.abs(p.w @ vs[-1] - p.w @ vs[0]).max() / pscale < 1e-14
-    assert abs(H1 - H0) / H0 > 1e-8  # the drift the discrete gradient removes
+    r = simulate(setup("bkw2d", 10), "euler", 0.02, 0.2, 2)
+    pscale = float(r.problem.w @ np.linalg.norm(r.v[0], axis=1))
+    assert np.abs(r.problem.w @ r.v[-1] - r.problem.w @ r.v[0]).max() / pscale < 1e-14
+    assert abs(r.obs["energy"][-1] - r.obs["energy"][0]) / r.obs["energy"][0] > 1e-8
 
 
 def test_sign_flipped_entropy_gradient_lowers_entropy():
@@ -242,6 +321,8 @@ def test_sign_flipped_entropy_gradient_lowers_entropy():
     assert float(p.S(v1)) < float(p.S(v0))
 
 
+# ------------------------------------------------------------------ runs of the cases
+
 def test_bkw2d_run_invariants_and_entropy_monotone():
     r = simulate(setup("bkw2d", 10), "discrete-gradient", 0.01, 0.3, 4)
     o = r.obs
@@ -250,6 +331,17 @@ def test_bkw2d_run_invariants_and_entropy_monotone():
     assert r.stats["dS_min"] > 0
     assert r.stats["dH_max"] < 1e-13 * o["energy"][0]
     assert np.all(np.diff(o["entropy"]) > 0)
+    # the statistics are those of the saved velocities (computed here from them alone)
+    w = r.problem.w[:, None]
+    E = 0.5 * np.sum(w * r.v * r.v, axis=(1, 2))
+    P = np.sum(w * r.v, axis=1)
+    assert 0 < r.stats["dH_max"] == np.abs(np.diff(E)).max()
+    assert 0 < r.stats["dP_max"] == np.abs(np.diff(P, axis=0)).max()
+    # the run is the engine's: its Trajectory, at the same times
+    tr = r.trajectory
+    np.testing.assert_array_equal(tr.t, r.t)
+    np.testing.assert_array_equal(tr.z.reshape(r.v.shape), r.v)
+    assert tr.stats["solver"] == "newton-krylov" and r.stats["newton_mean"] <= 6
 
 
 def test_bkw_l2_error_order_two_and_fourth_moment():

@@ -68,14 +68,16 @@ def _run_record(system: Any, z0: np.ndarray, t0: float, t_end: float, method: st
     }
 
 
-def read_checkpoint(path: str | Path) -> tuple[Any, dict[str, Any], bool]:
-    """``(trajectory, run record, complete)`` of a file of :func:`integrate_checkpointed`."""
+def read_checkpoint(path: str | Path, command: str = "simulate"
+                    ) -> tuple[Any, dict[str, Any], bool]:
+    """``(trajectory, run record, complete)`` of a file of :func:`integrate_checkpointed`
+    (stamped as written by ``metriplectic COMMAND``)."""
     import xarray as xr
 
     from .trajectory import Trajectory
 
     try:
-        traj = Trajectory.load(path)
+        traj = Trajectory.load(path, command=command)
         with xr.open_dataset(path, engine="h5netcdf") as ds:
             attrs = dict(ds.attrs)
     except (OSError, ValueError, KeyError) as exc:
@@ -163,7 +165,7 @@ def integrate_checkpointed(
     out: str | Path,
     resume: bool = False,
     t0: float = 0.0,
-    method: str = "dopri8",
+    method: Any = "dopri8",
     dt: float | None = None,
     rtol: float | None = None,
     atol: float | None = None,
@@ -171,6 +173,8 @@ def integrate_checkpointed(
     segment_saves: int | None = None,
     on_segment: Callable[[int, int], None] | None = None,
     integrate_fn: Callable[..., Any] | None = None,
+    solver: Any = None,
+    command: str | None = None,
 ) -> Any:
     r"""Integrate like :func:`metriplectic.integrate`, checkpointing to ``out`` (``.nc``).
 
@@ -178,7 +182,12 @@ def integrate_checkpointed(
     ``resume``, continue an incomplete ``out`` written by the same run; ``segment_saves``,
     saved intervals per segment (default: ``n_save/16``, at least 1); ``on_segment(done,
     total)``, a progress callback; ``integrate_fn``, the integrator called per segment
-    (default :func:`metriplectic.integrate`; it must accept the same arguments).
+    (default :func:`metriplectic.integrate`; it must accept the same arguments); ``solver``,
+    the discrete-gradient scheme's nonlinear solver, passed on (``integrate(solver=...)``);
+    ``command``, the command named in the file's ``command`` attribute (default ``simulate``:
+    the file is read back by the command that wrote it). ``method`` may also be a diffrax
+    solver object (recorded by its class name), e.g. with
+    ``integrate_fn=functools.partial(integrate, adaptive=False)`` for a fixed step.
 
     Returns the whole trajectory, as :func:`~metriplectic.integrate` would, with
     ``stats["segments"]`` and, after a resume, ``stats["resumed_from_t"]``.
@@ -191,10 +200,11 @@ def integrate_checkpointed(
     path = Path(out)
     if path.suffix.lower() != ".nc":
         raise ValueError(f"out: checkpoints are NetCDF files (.nc); got {str(path)!r}")
-    info = get_method(method)
+    info = get_method(method) if isinstance(method, str) else None
+    name = info.name if info is not None else type(method).__name__
     z0 = system.check_state(z0, "z0")
     t0, t_end = float(t0), float(t_end)
-    if info.family == "discrete-gradient":
+    if info is not None and info.family == "discrete-gradient":
         if dt is None:
             raise ValueError("dt: the discrete-gradient scheme uses a fixed step; give dt")
         n_steps = round((t_end - t0) / dt)
@@ -203,7 +213,7 @@ def integrate_checkpointed(
     n_save = DEFAULT_N_SAVE if n_save is None else int(n_save)
     if segment_saves is None:
         segment_saves = max(1, math.ceil(n_save / _SEGMENTS))
-    record = _run_record(system, z0, t0, t_end, info.name,
+    record = _run_record(system, z0, t0, t_end, name,
                          {"dt": dt, "rtol": rtol, "atol": atol, "n_save": n_save,
                           "segment_saves": int(segment_saves)})
     ts_full = np.linspace(t0, t_end, n_save + 1)
@@ -217,7 +227,7 @@ def integrate_checkpointed(
     state = z0
     resumed_from = None
     if resume and path.exists():
-        old, old_record, complete = read_checkpoint(path)
+        old, old_record, complete = read_checkpoint(path, command or "simulate")
         _same_run(path, old_record, record)
         if complete:
             return old
@@ -236,6 +246,8 @@ def integrate_checkpointed(
             traj.stats["resumed_from_t"] = resumed_from
         traj.stats["segment_stats"] = stats_parts
         attrs = {"run_json": json.dumps(record), "complete": int(complete)}
+        if command is not None:
+            attrs["command"] = command
         ds = traj.to_dataset()
         ds.attrs.update(attrs)
         with atomic_path(path) as tmp:
@@ -245,8 +257,10 @@ def integrate_checkpointed(
     total = len(bounds) - 1
     for k in range(start_index, total):
         a, b = bounds[k], bounds[k + 1]
+        extra = {} if solver is None else {"solver": solver}
         seg = integrate_fn(system, state, float(ts_full[b]), t0=float(ts_full[a]),
-                           method=info.name, dt=dt, rtol=rtol, atol=atol, n_save=b - a)
+                           method=name if info is not None else method, dt=dt, rtol=rtol,
+                           atol=atol, n_save=b - a, **extra)
         # the segment's first row repeats the last row of the one before
         pieces.append(seg if not pieces else _drop_first(seg))
         stats_parts.append({k2: v for k2, v in seg.stats.items() if k2 != "segment_stats"})

@@ -254,8 +254,9 @@ class Trajectory:
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> Trajectory:
-        """Read a trajectory saved as NetCDF by :meth:`save` (or by ``metriplectic simulate``).
+    def load(cls, path: str | Path, command: str = "simulate") -> Trajectory:
+        """Read a trajectory saved as NetCDF by :meth:`save` (or by ``metriplectic simulate``;
+        ``command``: by that command, in this layout, e.g. a checkpoint of ``landau``).
 
         A file of another command is one ``ValueError`` naming that command; read such files
         with :func:`metriplectic.load`.
@@ -266,9 +267,9 @@ class Trajectory:
 
         with xr.open_dataset(path, engine="h5netcdf") as ds:
             ds = ds.load()
-        command = dataset_command(ds)
-        if command != "simulate":
-            what = f"written by `metriplectic {command}`" if command else "not a trajectory"
+        wrote = dataset_command(ds)
+        if wrote != command:
+            what = f"written by `metriplectic {wrote}`" if wrote else "not a trajectory"
             raise ValueError(f"{str(path)!r}: {what}, not a trajectory; read it with "
                              "metriplectic.load(path)")
         layout = _layout_from_json(json.loads(ds.attrs.get("layout_json", "null")), ds)

@@ -91,7 +91,8 @@ def _normalised(v: jax.Array) -> tuple[jax.Array, jax.Array]:
     return vn, jnp.dot(vn, vn)
 
 
-def _discrete_gradient(fn: Any, grad_fn: Any, z0: jax.Array, z1: jax.Array) -> jax.Array:
+def _discrete_gradient(fn: Any, grad_fn: Any, z0: jax.Array, z1: jax.Array,
+                       weight: jax.Array | None = None) -> jax.Array:
     r"""Gonzalez's midpoint discrete gradient :math:`\bar\nabla f(z_0, z_1)`.
 
     :math:`\bar\nabla f = \nabla f(z_m) + (\nu/|\delta z|^2)\,\delta z`, where the numerator
@@ -123,7 +124,44 @@ def _discrete_gradient(fn: Any, grad_fn: Any, z0: jax.Array, z1: jax.Array) -> j
     scaled_nu = jnp.where(
         use_quad, _GL_WEIGHT * jnp.dot(second_difference, d_hat), nu_values / dz_max
     )
-    return g + _safe_ratio(scaled_nu, d2, ok) * d_hat
+    if weight is None:
+        return g + _safe_ratio(scaled_nu, d2, ok) * d_hat
+    # the pairing W = diag(weight): correction (nu / dz.W dz) W dz, so that still
+    # grad_bar f . dz = f(z1) - f(z0) exactly (see _pairing)
+    wd = weight * d_hat
+    wd2 = jnp.dot(d_hat, wd)
+    return g + _safe_ratio(scaled_nu, wd2, wd2 > 0) * wd
+
+
+#: The key of ``system.params`` that declares the pairing of :func:`_pairing`.
+PAIRING = "dg_weight"
+
+
+def _pairing(system: MetriplecticSystem) -> jax.Array | None:
+    r"""The system's optional pairing :math:`W = \operatorname{diag}(w)`, ``None`` by default.
+
+    A system whose ``params`` hold :data:`PAIRING` (positive weights of the state's shape) gets
+    Gonzalez's discrete gradients in the metric :math:`W`,
+
+    .. math::
+
+        \bar\nabla f = \nabla f(z_m)
+          + \frac{f(z_1) - f(z_0) - \nabla f(z_m)\cdot\delta z}{\delta z\cdot W\delta z}
+            \,W\delta z,
+
+    which keeps the defining property :math:`\bar\nabla f\cdot\delta z = f(z_1) - f(z_0)`
+    (multiply out: the correction contributes exactly the numerator), hence energy
+    conservation and the entropy inequality, for any :math:`W > 0`. It matters where the metric
+    divides component :math:`i` by a weight :math:`w_i` spanning many decades (the Landau
+    particles: :math:`(\mathsf G u)_i \ni u_i/w_i`, tail weights :math:`10^{-40}`): the
+    Euclidean correction would put the rounding of the scalar coefficient, divided by
+    :math:`w_i`, into every component. Without the key (every other system) the discrete
+    gradient is the Euclidean one, bit for bit.
+    """
+    weight = system.params.get(PAIRING)
+    if weight is None:
+        return None
+    return jnp.reshape(jnp.asarray(weight, dtype=jnp.float64), (-1,))
 
 
 def _energy_gradient(system: MetriplecticSystem, z0: jax.Array, z1: jax.Array) -> jax.Array:
@@ -142,7 +180,7 @@ def _energy_gradient(system: MetriplecticSystem, z0: jax.Array, z1: jax.Array) -
     """
     sep = system.separable_energy
     if sep is None:
-        return _discrete_gradient(system.H, system.grad_H, z0, z1)
+        return _discrete_gradient(system.H, system.grad_H, z0, z1, _pairing(system))
     zm = 0.5 * (z0 + z1)
     idx = np.asarray(system.energy_scalars)
 
@@ -209,7 +247,7 @@ def _discrete_field_terms(
     products cancel (the Newton stagnation test then covers the difference).
     """
     h = _energy_gradient(system, z0, z1)
-    s = _discrete_gradient(system.S, system.grad_S, z0, z1)
+    s = _discrete_gradient(system.S, system.grad_S, z0, z1, _pairing(system))
     zm = 0.5 * (z0 + z1)
     zeta = system.zeta
     # a metric G(z, h) evaluated at the discrete gradient is degenerate by construction:

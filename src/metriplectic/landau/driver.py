@@ -1,113 +1,65 @@
-"""Set up a case as particles, integrate it, and collect the observables the command line reports.
+r"""A Landau run: the case's system integrated by the engine, and the diagnostics of its states.
 
-:func:`setup` places one particle per cell centre; :func:`simulate` runs the discrete-gradient
-scheme or an explicit diffrax method and returns a :class:`LandauResult` with the saved
-velocities, the invariants, both entropies, moments and, where the case has one, the errors
-against the exact density.
+The path of a run is
+
+.. math::
+
+    \text{case} \xrightarrow{\ \texttt{landau\_system}\ } (J = 0,\ \mathsf G,\ H,\ S,\ W),
+    \ v_0
+    \xrightarrow{\ \texttt{integrate}\ } \texttt{Trajectory}
+    \to \text{observables} \to \text{NetCDF}.
+
+:func:`simulate` calls :func:`metriplectic.integrate` (or, with a checkpoint,
+:func:`metriplectic.checkpoint.integrate_checkpointed`) on the system of
+:func:`metriplectic.landau.system.landau_system`: ``method="discrete-gradient"`` with the
+engine's matrix-free :class:`~metriplectic.integrators.solvers.NewtonKrylov` (GMRES on
+Jacobian-vector products, memory :math:`O(N)`), or an explicit diffrax method at the fixed step.
+No time loop, solver or checkpoint lives here. :class:`LandauResult` is a view of the returned
+:class:`~metriplectic.Trajectory` in velocities, with the invariants, both entropies, moments
+and, where the case has one, the errors against the exact density (:func:`observables`).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import reduce
 from pathlib import Path
 from typing import Any
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .._jax import enable_x64
 from ..kinetic_defaults import LANDAU
-from .cases import Case, get_case
-from .entropy import ENTROPIES, Grid, blob_density, f_log_f, make_entropy
-from .kernel import apply_metric
-from .step import EXPLICIT, make_dg_advance, solve_explicit
+from .cases import Case
+from .system import LandauProblem, landau_system, setup
 
 enable_x64()
 
-__all__ = ["METHODS", "LandauProblem", "LandauResult", "setup", "simulate"]
+__all__ = ["EXPLICIT", "METHODS", "LandauProblem", "LandauResult", "observables", "setup",
+           "simulate", "solver"]
 
+#: explicit diffrax solvers offered by name (fixed step ``dt``)
+EXPLICIT = {"euler": "Euler", "heun": "Heun", "midpoint": "Midpoint", "tsit5": "Tsit5",
+            "dopri5": "Dopri5", "dopri8": "Dopri8"}
 METHODS = ("discrete-gradient", *EXPLICIT)
 
-#: compiled discrete-gradient steppers, by problem key (a run of the same set-up reuses them)
-_ADVANCE: dict[tuple, Any] = {}
 
+def solver() -> Any:
+    r"""The discrete-gradient scheme's nonlinear solver for Landau runs: the engine's
+    Jacobian-free :class:`~metriplectic.integrators.solvers.NewtonKrylov` (restarted GMRES on
+    :func:`jax.jvp` products of the step residual, memory :math:`O(N)`), with its defaults.
 
-@dataclass
-class LandauProblem:
-    """Particles of one case: initial velocities ``v0`` (N, d), weights ``w``, the grid, eps."""
+    Each Newton correction solves :math:`R'(z^1)\delta = -R(z^1)` to the Eisenstat-Walker
+    forcing term; Newton stops when :math:`\max_i|\delta_i| \le 8\epsilon\max|v|` (or the
+    corrections stagnate at that rounding level), two to three corrections per step at
+    :math:`\Delta t = 0.01`.
+    """
+    from ..integrators.solvers import NewtonKrylov
 
-    case: Case
-    n: int
-    grid: Grid
-    v0: np.ndarray
-    w: np.ndarray
-    eps: float
-    entropy: str = "blob"
-    moments: bool = True  # use the O(N) moment path for gamma = 0
-    tile: int = 256
-
-    def apply_G(self, v: jax.Array, u: jax.Array) -> jax.Array:
-        return apply_metric(v, u, jnp.asarray(self.w), self.case.C, self.case.gamma, self.tile,
-                            self.moments)
-
-    def S(self, v: jax.Array) -> jax.Array:
-        return make_entropy(self.entropy, jnp.asarray(self.w), self.grid, self.eps)(v)
-
-    def H(self, v: jax.Array) -> jax.Array:
-        return 0.5 * jnp.sum(jnp.asarray(self.w)[:, None] * v * v)
-
-    def P(self, v: jax.Array) -> jax.Array:
-        return jnp.sum(jnp.asarray(self.w)[:, None] * v, axis=0)
-
-    def field(self, v: jax.Array) -> jax.Array:
-        """:math:`\\dot v = \\mathsf G(v)\\nabla S(v)`."""
-        return self.apply_G(v, jax.grad(self.S)(v))
-
-    def compiled(self, name: str) -> Callable[..., Any]:
-        """A compiled observable (``"S"``, ``"f_log_f"``, ``"field"``), once per key."""
-        k = (*self.key, name)
-        if k not in _ADVANCE:
-            w = jnp.asarray(self.w)
-            fn = {"S": self.S, "field": self.field,
-                  "f_log_f": lambda v: f_log_f(v, w, self.grid, self.eps)}[name]
-            _ADVANCE[k] = jax.jit(fn)
-        return _ADVANCE[k]
-
-    @property
-    def key(self) -> tuple:
-        """What fixes the compiled functions: two problems with equal keys share them."""
-        return (self.case.name, self.n, self.entropy, self.moments, self.tile)
-
-    def dg_advance(self) -> Callable[..., Any]:
-        """The discrete-gradient ``advance(v, dt, k)`` of this problem, compiled once per key."""
-        if self.key not in _ADVANCE:
-            _ADVANCE[self.key] = make_dg_advance(self.apply_G, self.S, jnp.asarray(self.w))
-        return _ADVANCE[self.key]
-
-    def density(self, v: np.ndarray) -> np.ndarray:
-        """:math:`\\tilde f` on the cell centres, shape ``(n,)*d``."""
-        return np.asarray(blob_density(jnp.asarray(v), jnp.asarray(self.w), self.grid, self.eps))
-
-
-def setup(case: str | Case, n: int | None = None, entropy: str = LANDAU.entropy,
-          moments: bool = True,
-          tile: int = 256) -> LandauProblem:
-    """One particle per cell centre of the case's box, weight :math:`h^d f_0`."""
-    c = get_case(case) if isinstance(case, str) else case
-    n = c.n if n is None else int(n)
-    if n < 2:
-        raise ValueError(f"--n: expected at least 2 cells per direction; got {n}")
-    if entropy not in ENTROPIES:
-        raise ValueError(f"--entropy: unknown {entropy!r}; valid: {list(ENTROPIES)}")
-    grid = Grid(c.lo, c.hi, n, c.d)
-    v = grid.points()
-    w = grid.volume * c.f0(v)
-    keep = w > 0  # weights must be positive (the metric divides by them)
-    return LandauProblem(c, n, grid, v[keep], w[keep], c.eps(grid.h), entropy, moments, tile)
+    return NewtonKrylov()
 
 
 @dataclass
@@ -122,6 +74,21 @@ class LandauResult:
     obs: dict[str, np.ndarray]
     stats: dict[str, Any] = field(default_factory=dict)
     record: dict[str, Any] | None = None  # what identifies the run (see run_record)
+    trajectory: Any = None  # the engine's Trajectory (mass-weighted states), when run here
+
+    @classmethod
+    def from_trajectory(cls, problem: LandauProblem, traj: Any, method: str, dt: float,
+                        rows: np.ndarray, record: dict[str, Any] | None = None
+                        ) -> LandauResult:
+        """The view of ``traj`` (its states are the velocities) at its saved ``rows``, with
+        :func:`observables` and the run's statistics."""
+        N, d = problem.v0.shape
+        z = np.asarray(traj.z)[rows].reshape(len(rows), N, d)
+        v = z
+        t = np.asarray(traj.t)[rows]
+        obs = observables(problem, t, v)
+        return cls(problem, method, float(dt), t, v, obs, _stats(traj.stats, obs), record,
+                   traj)
 
     def _repr_html_(self) -> str:
         r"""A notebook summary: case, particles, method, times, the invariants' drifts and the
@@ -183,6 +150,26 @@ class LandauResult:
                  "entropy_kind": p.entropy, "lo": p.case.lo, "hi": p.case.hi}
         attrs.update({k: float(v) for k, v in self.obs.items() if k.endswith("_max")})
         return xr.Dataset(data, coords={"time": self.t}, attrs=attrs)
+
+
+def _stats(engine: dict[str, Any], obs: dict[str, np.ndarray]) -> dict[str, Any]:
+    """The engine's statistics, with the Landau names of before: ``newton`` (corrections),
+    ``newton_max`` (on one step), ``gmres`` (Krylov products, counted per restart cycle),
+    their means per step, and, between saved times, ``dS_min`` (smallest entropy increment),
+    ``dH_max``, ``dP_max`` (largest change of the energy and of a momentum component)."""
+    st = {k: v for k, v in engine.items() if np.ndim(v) == 0}
+    steps = max(int(st.get("steps", 1)), 1)
+    if "newton_iterations" in st:
+        st["newton"] = int(st["newton_iterations"])
+        st["newton_max"] = int(st["newton_iterations_max"])
+        st["gmres"] = int(st.get("krylov_iterations", 0))
+        st["newton_mean"] = st["newton"] / steps
+        st["gmres_mean"] = st["gmres"] / steps
+    if len(obs["entropy"]) > 1:
+        st["dS_min"] = float(np.min(np.diff(obs["entropy"])))
+        st["dH_max"] = float(np.max(np.abs(np.diff(obs["energy"]))))
+        st["dP_max"] = float(np.max(np.abs(np.diff(obs["momentum"], axis=0))))
+    return st
 
 
 def observables(p: LandauProblem, ts: np.ndarray, vs: np.ndarray) -> dict[str, np.ndarray]:
@@ -270,22 +257,13 @@ def run_record(problem: LandauProblem, method: str, dt: float, t_end: float,
             "t_end": float(t_end), "n_save": int(n_save)}
 
 
-def _merge(acc: dict[str, Any], st: dict[str, Any]) -> None:
-    for key, val in st.items():
-        fn = min if key == "dS_min" else (max if key.endswith("_max") else (lambda a, b: a + b))
-        acc[key] = fn(acc[key], val) if key in acc else val
 
-
-def _checkpoint_dataset(problem: LandauProblem, ts: np.ndarray, vs: list[np.ndarray],
-                        acc: dict[str, Any]) -> Any:
-    import json
-
+def _is_landau_file(path: Path) -> bool:
+    """A finished file of ``metriplectic landau`` (velocities and observables)."""
     import xarray as xr
 
-    return xr.Dataset({"velocity": (("time", "particle", "component"), np.stack(vs)),
-                       "weight": (("particle",), problem.w)},
-                      coords={"time": ts[:len(vs)]},
-                      attrs={"stats_json": json.dumps({k: float(v) for k, v in acc.items()})})
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        return "velocity" in ds.variables and bool(int(ds.attrs.get("complete", 0)))
 
 
 def simulate(problem: LandauProblem, method: str = LANDAU.method, dt: float = LANDAU.dt,
@@ -294,15 +272,22 @@ def simulate(problem: LandauProblem, method: str = LANDAU.method, dt: float = LA
     """Integrate from the case's t0 to ``t_end`` with fixed step ``dt``, saving ``n_save``
     evenly spaced states (rounded to whole steps).
 
-    With ``checkpoint`` (a ``.nc`` path) the velocities so far are written atomically after
-    every saved interval, marked incomplete (:func:`metriplectic.checkpoint.write_partial`);
-    ``resume=True`` continues such a file written by the same run from its last saved state.
-    Every interval is computed from the state at its start only, so a resumed run equals an
-    uninterrupted one bit for bit (both methods use a fixed step).
-    """
-    import json
+    One call of :func:`metriplectic.integrate` on :func:`~.system.landau_system`'s system: the
+    discrete-gradient scheme with :func:`solver`, or the explicit diffrax method ``method``
+    (fixed step). The saved times are every :math:`g`-th step, :math:`g` the greatest common
+    divisor of the rounded saving intervals, and the rows asked for are taken from them.
 
-    from ..checkpoint import read_partial, write_partial
+    With ``checkpoint`` (a ``.nc`` path) the run goes through
+    :func:`metriplectic.checkpoint.integrate_checkpointed`: the states so far are written
+    atomically after every saved interval, marked incomplete and stamped ``command=landau``;
+    ``resume=True`` continues such a file written by the same run from its last saved state
+    (a fixed step, every segment from its own start: bit for bit the uninterrupted run), and a
+    finished file of the same run (checked against :func:`run_record`) is read, not rerun.
+    """
+    import diffrax
+
+    from ..checkpoint import integrate_checkpointed, read_partial
+    from ..integrate import integrate
 
     c = problem.case
     t_end = c.t_end if t_end is None else float(t_end)
@@ -310,45 +295,39 @@ def simulate(problem: LandauProblem, method: str = LANDAU.method, dt: float = LA
         raise ValueError(f"--method: unknown {method!r}; valid: {list(METHODS)}")
     n_steps = _check_run(c, dt, t_end, n_save)
     idx = np.unique(np.round(np.linspace(0, n_steps, min(n_save, n_steps + 1))).astype(int))
-    ts = c.t0 + idx * dt
+    stride = reduce(math.gcd, np.diff(idx).tolist(), n_steps)
+    rows = idx // stride
     record = run_record(problem, method, dt, t_end, n_save)
-    vs = [np.asarray(problem.v0)]
-    acc: dict[str, Any] = {}
-    stats: dict[str, Any] = {"steps": n_steps}
-    if resume and checkpoint is not None and Path(checkpoint).exists():
-        ds, _ = read_partial(checkpoint, record)
-        vs = list(np.asarray(ds["velocity"]))
-        acc = json.loads(ds.attrs.get("stats_json", "{}"))
-        stats["resumed_from_t"] = float(ts[len(vs) - 1])
-    v = jnp.asarray(vs[-1])
+    path = None if checkpoint is None else Path(checkpoint)
+    if resume and path is not None and path.exists() and _is_landau_file(path):
+        import json
+
+        ds, _ = read_partial(path, record)
+        return LandauResult(problem, method, dt, np.asarray(ds["time"]),
+                            np.asarray(ds["velocity"]),
+                            observables(problem, np.asarray(ds["time"]),
+                                        np.asarray(ds["velocity"])),
+                            json.loads(ds.attrs.get("stats_json", "{}")), record)
+    system, v0 = landau_system(problem=problem)
+    if method == "discrete-gradient":
+        how: dict[str, Any] = {"method": method, "solver": solver()}
+        call = integrate
+    else:
+        import functools
+
+        how = {"method": getattr(diffrax, EXPLICIT[method])()}
+        call = functools.partial(integrate, adaptive=False)
     t_start = time.perf_counter()
-    advance = problem.dg_advance() if method == "discrete-gradient" else None
-    rhs = None if advance is not None else problem.compiled("field")
-    max_steps = int(np.max(np.diff(idx))) + 2
-    for i in range(len(vs) - 1, len(idx) - 1):
-        k = int(idx[i + 1] - idx[i])
-        if advance is not None:
-            v, st = advance(v, dt, k)
-            _merge(acc, st)
-        else:
-            # the field is autonomous: every interval from local time 0 (steps then land on
-            # k dt as in the first interval; from ts[i] rounding could leave a sliver step)
-            v = solve_explicit(rhs, v, jnp.asarray(0.0), jnp.asarray([0.0, k * dt]), dt,
-                               method, max_steps=max_steps)[-1]
-        vs.append(np.asarray(v))
-        if not np.all(np.isfinite(vs[-1])):
-            raise RuntimeError(f"{method}: the state became non-finite; reduce --dt")
-        if checkpoint is not None:
-            write_partial(checkpoint, _checkpoint_dataset(problem, ts, vs, acc), record,
-                          complete=False)
-    if advance is not None:
-        if acc["delta_max"] > 1e-8:
-            raise RuntimeError(f"discrete-gradient: Newton did not converge (last correction "
-                               f"{acc['delta_max']:.1e} of max|v|); reduce --dt")
-        stats.update(acc)
-        stats["newton_mean"] = acc["newton"] / n_steps
-        stats["gmres_mean"] = acc["gmres"] / n_steps
-    stats["wall_time_s"] = time.perf_counter() - t_start
-    vs_all = np.stack(vs)
-    return LandauResult(problem, method, dt, ts, vs_all, observables(problem, ts, vs_all), stats,
-                        record)
+    args = dict(t0=c.t0, dt=dt, n_save=n_steps // stride, **how)
+    if path is None:
+        traj = call(system, v0, t_end, **args)
+    else:
+        traj = integrate_checkpointed(system, v0, t_end, out=path, resume=resume,
+                                      integrate_fn=call, command="landau", **args)
+    wall = time.perf_counter() - t_start
+    if not np.all(np.isfinite(traj.z)):
+        raise RuntimeError(f"{method}: the state became non-finite; reduce --dt")
+    result = LandauResult.from_trajectory(problem, traj, method, dt, rows, record)
+    result.stats["steps"] = n_steps
+    result.stats["wall_time_s"] = wall
+    return result
