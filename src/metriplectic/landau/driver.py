@@ -157,7 +157,9 @@ def _stats(engine: dict[str, Any], obs: dict[str, np.ndarray]) -> dict[str, Any]
     ``newton_max`` (on one step), ``gmres`` (Krylov products, counted per restart cycle),
     their means per step, and, between saved times, ``dS_min`` (smallest entropy increment),
     ``dH_max``, ``dP_max`` (largest change of the energy and of a momentum component)."""
-    st = {k: v for k, v in engine.items() if np.ndim(v) == 0}
+    # numbers only (the CLI writes them as floats); the solver's name is the method's
+    st = {k: v for k, v in engine.items()
+          if isinstance(v, (int, float, np.integer, np.floating)) and np.ndim(v) == 0}
     steps = max(int(st.get("steps", 1)), 1)
     if "newton_iterations" in st:
         st["newton"] = int(st["newton_iterations"])
@@ -266,6 +268,21 @@ def _is_landau_file(path: Path) -> bool:
         return "velocity" in ds.variables and bool(int(ds.attrs.get("complete", 0)))
 
 
+def _explicit(system: Any, z0: Any, t_end: float, *, t0: float, dt: float, **options: Any
+              ) -> Any:
+    """:func:`metriplectic.integrate` at the fixed step ``dt`` in local time: the field is
+    autonomous, so a segment ``[t0, t_end]`` is integrated over ``[0, k dt]``, ``k`` its whole
+    number of steps (from ``t0`` itself the rounding of ``t_end - t0`` can add a sliver step,
+    e.g. from 0.2 to 0.30000000000000004), and its times are shifted back."""
+    import dataclasses
+
+    from ..integrate import integrate
+
+    k = round((t_end - t0) / dt)
+    traj = integrate(system, z0, k * dt, t0=0.0, dt=dt, adaptive=False, **options)
+    return dataclasses.replace(traj, t=t0 + np.asarray(traj.t))
+
+
 def simulate(problem: LandauProblem, method: str = LANDAU.method, dt: float = LANDAU.dt,
              t_end: float | None = None, n_save: int = LANDAU.n_save + 1, *, checkpoint: Any = None,
              resume: bool = False) -> LandauResult:
@@ -313,10 +330,8 @@ def simulate(problem: LandauProblem, method: str = LANDAU.method, dt: float = LA
         how: dict[str, Any] = {"method": method, "solver": solver()}
         call = integrate
     else:
-        import functools
-
         how = {"method": getattr(diffrax, EXPLICIT[method])()}
-        call = functools.partial(integrate, adaptive=False)
+        call = _explicit
     t_start = time.perf_counter()
     args = dict(t0=c.t0, dt=dt, n_save=n_steps // stride, **how)
     if path is None:
