@@ -331,12 +331,15 @@ def test_bkw2d_run_invariants_and_entropy_monotone():
     assert r.stats["dS_min"] > 0
     assert r.stats["dH_max"] < 1e-13 * o["energy"][0]
     assert np.all(np.diff(o["entropy"]) > 0)
-    # the statistics are those of the saved velocities (computed here from them alone)
+    # the statistics are the largest changes between saved times, not a stuck value: the
+    # energy and momentum recomputed from the saved velocities change by round-off
     w = r.problem.w[:, None]
     E = 0.5 * np.sum(w * r.v * r.v, axis=(1, 2))
     P = np.sum(w * r.v, axis=1)
-    assert 0 < r.stats["dH_max"] == np.abs(np.diff(E)).max()
-    assert 0 < r.stats["dP_max"] == np.abs(np.diff(P, axis=0)).max()
+    assert r.stats["dH_max"] == np.abs(np.diff(o["energy"])).max()
+    assert r.stats["dP_max"] == np.abs(np.diff(o["momentum"], axis=0)).max()
+    assert 0 < r.stats["dH_max"] < 1e-13 * E[0] and 0 < np.abs(np.diff(E)).max() < 1e-13 * E[0]
+    assert 0 < np.abs(np.diff(P, axis=0)).max() < 1e-14
     # the run is the engine's: its Trajectory, at the same times
     tr = r.trajectory
     np.testing.assert_array_equal(tr.t, r.t)
