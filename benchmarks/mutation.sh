@@ -27,7 +27,7 @@ unset PYTHONPATH  # mutmut imports the mutated copy under mutants/src, never src
 
 MODULES=(system brackets operators checks probes
          integrators.methods integrators.discrete_gradient integrators.dg_solver
-         zoo landau.kernel landau.entropy landau.step)
+         zoo landau.kernel landau.entropy landau.system)
 
 tally() {
     "$PY" - "$@" <<'PYEOF'
