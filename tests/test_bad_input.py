@@ -129,6 +129,10 @@ CORPUS = [
     (["landau", "bkw2d", "--n", "0"], "--n"),
     (["vlasov", "landau-damping", "--cells", "0"], "--cells"),
     (["vlasov", "landau-damping", "--out", "x.txt"], "--out"),
+    (["landau", "bkw2d", "--dt", "1e-300"], "--dt"),
+    (["landau", "bkw2d", "--t-end", "1e300"], "--t-end"),
+    (["vlasov", "landau-damping", "--k", "1e-300"], "--k"),
+    (["vlasov", "landau-damping", "--alpha", "0"], "--alpha"),
     # ----------------------------------------------------------------------- fluid, mhd
     (["fluid", "sound-wave", "--t-end", "1e308", "--dt", "0.02"], "--t-end"),
     (["fluid", "sound-wave", "--viscosity", "nan"], "--viscosity"),
