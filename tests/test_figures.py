@@ -259,7 +259,7 @@ def _continuum(d: Path, dims: int) -> tuple[dict[str, Any], str]:
     else:
         states = {"omega": np.sin(x)[None, :, None] * np.cos(x)[None, None, :] * np.ones((n, 1, 1))}
     name = next(iter(states))
-    setup = SimpleNamespace(fields=lambda st: {name: st[name]})
+    setup = SimpleNamespace(fields=lambda st: {name: st[name]}, plot=None)
     H = 3.0 * _drift(n, 4, 5)
     H[:3] = 3.0  # exact zeros of |H - H0|
     report = {"problem": "sound-wave" if dims == 1 else "taylor-green", "grid": m,
