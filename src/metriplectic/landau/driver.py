@@ -74,7 +74,7 @@ class LandauResult:
     obs: dict[str, np.ndarray]
     stats: dict[str, Any] = field(default_factory=dict)
     record: dict[str, Any] | None = None  # what identifies the run (see run_record)
-    trajectory: Any = None  # the engine's Trajectory (mass-weighted states), when run here
+    trajectory: Any = None  # the engine's Trajectory (its states are the velocities), when run here
 
     @classmethod
     def from_trajectory(cls, problem: LandauProblem, traj: Any, method: str, dt: float,
