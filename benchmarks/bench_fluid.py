@@ -4,8 +4,10 @@ written in plain NumPy as a user would, at 256^2; the 512^2 step against the 256
 peak memory at 512^2 and 1024^2 (a child process per size), and the FFT floor.
 
 Each time is the difference of two runs with different step counts and the same number of
-saved records (one compiled program), so compilation and fixed overheads cancel; the minimum
-over ``--repeats`` such differences is printed (the machine is shared)::
+saved records (one compiled program), so compilation and fixed overheads cancel. The machine's
+speed drifts (two shared cores), so each of ``--repeats`` rounds times the NumPy step and every
+engine step right after it; the medians are printed, and each ratio is the median (and range)
+of the ratios formed within one round::
 
     .venv/bin/python benchmarks/bench_fluid.py [--grid 256] [--steps 4 12] [--repeats 3]
         [--sizes 512 1024] [--mhd]
@@ -64,12 +66,16 @@ def numpy_ns2d_rk4(omega: np.ndarray, nu: float, dt: float, steps: int) -> np.nd
 def _solver(module):
     """The solver ``metriplectic fluid|mhd --method dg`` uses (cli/fluid.py, cli/mhd.py)."""
     import metriplectic as mp
-    from metriplectic.cli.fluid import NS2D_EXTRAPOLATE
+    from metriplectic.cli._continuum import STATE_TOL
+    from metriplectic.cli.fluid import NS2D_EXTRAPOLATE, NS2D_STATE_TOL
     from metriplectic.cli.mhd import MHD2D_EXTRAPOLATE
     from metriplectic.fluids import ns2d
 
-    return mp.Picard(preconditioner=module.viscous_preconditioner, anderson=3, state_tol=1e-10,
-                     extrapolate=NS2D_EXTRAPOLATE if module is ns2d else MHD2D_EXTRAPOLATE)
+    if module is ns2d:
+        return mp.Picard(preconditioner=module.viscous_preconditioner, anderson=3,
+                         state_tol=NS2D_STATE_TOL, extrapolate=NS2D_EXTRAPOLATE)
+    return mp.Picard(preconditioner=module.viscous_preconditioner, anderson=3,
+                     state_tol=STATE_TOL, extrapolate=MHD2D_EXTRAPOLATE)
 
 
 def _problem(physics: str, n: int):
@@ -93,7 +99,7 @@ def _engine(method: str, n: int, steps: int, rows: int, physics: str = "ns") -> 
     dt = 0.005
     system, z0, module = _problem(physics, n)
     kw = ({"method": "discrete-gradient", "solver": _solver(module)}
-          if method == "dg" else {"method": classical_rk4(), "adaptive": False})
+          if method == "dg" else {"method": classical_rk4(system), "adaptive": False})
     start = time.perf_counter()
     traj = mp.integrate(system, z0, steps * dt, dt=dt, n_save=rows, save_states=False, **kw)
     wall = time.perf_counter() - start
@@ -254,37 +260,58 @@ def main() -> None:
         numpy_ns2d_rk4(omega, 0.01, 0.005, steps)
         return (time.perf_counter() - start,)
 
-    base, base_cpu, _ = _per_step_times(numpy_run, s1, s2, a.repeats)
+    # the machine's speed drifts (shared cores): each repeat times the NumPy step and then
+    # every engine step right after it, and the ratios are formed within a repeat
+    engines = [(physics, method) for physics in (("ns", "mhd") if a.mhd else ("ns",))
+               for method in ("rk4", "dg")]
+    for physics, method in engines:
+        _engine(method, n, s1, s1, physics)  # compile
+    base_w, base_c, per_w, per_c, last = [], [], {e: [] for e in engines}, \
+        {e: [] for e in engines}, {}
+    for _ in range(a.repeats):
+        w, c, _ = _per_step_times(numpy_run, s1, s2, 1)
+        base_w.append(w)
+        base_c.append(c)
+        for physics, method in engines:
+            w, c, ((i1, _), (i2, traj)) = _per_step_times(
+                lambda s, m=method, p=physics: _engine(m, n, s, s1, p), s1, s2, 1)
+            per_w[(physics, method)].append(w)
+            per_c[(physics, method)].append(c)
+            last[(physics, method)] = ((i2 - i1) / (s2 - s1), traj)
+    base, base_cpu = float(np.median(base_w)), float(np.median(base_c))
     floor = numpy_fft_floor(n)
     floor_cpu = numpy_fft_floor(n, clock=time.process_time)
     load = [os.getloadavg()[0]]
-    print(f"grid {n}^2, dt 0.005, steps {s1} and {s2}, minimum of {a.repeats}, load average "
-          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    print(f"grid {n}^2, dt 0.005, steps {s1} and {s2}, {a.repeats} repeats (medians; each "
+          f"ratio formed within a repeat), load average {os.getloadavg()[0]:.1f} on "
+          f"{os.cpu_count()} cores")
     print(f"numpy RK4 (user-written)   {base * 1e3:9.2f} ms/step  processor "
           f"{base_cpu * 1e3:7.2f} ms/step")
     print(f"20 real 2D FFTs (numpy)    {floor * 1e3:9.2f} ms      floor/numpy step "
           f"{floor / base:5.2f}")
     per_ns = {}
-    for physics in ("ns", "mhd") if a.mhd else ("ns",):
-        for method in ("rk4", "dg"):
-            per, its, traj, cpu = _engine_per_step(method, n, s1, s2, a.repeats, physics)
-            load.append(os.getloadavg()[0])
-            line = (f"{physics:3s} {method:3s}                {per * 1e3:9.2f} ms/step  "
-                    f"ratio to numpy RK4 {per / base:6.2f}  processor {cpu * 1e3:7.2f} ms/step "
-                    f"ratio {cpu / base_cpu:5.2f}")
-            if method == "rk4" and physics == "ns":
-                line += (f"  FFT floor reached {floor / per:5.2f} "
-                         f"(processor {floor_cpu / cpu:5.2f})")
-            if method == "dg":
-                H = np.asarray(traj.energy)
-                line += (f"  iterations/step {its:5.2f}  "
-                         f"max |dH|/H {np.max(np.abs(H - H[0])) / abs(H[0]):.1e}  "
-                         f"min dS {np.min(np.diff(np.asarray(traj.entropy))):.1e}")
-            if physics == "ns":
-                per_ns[method] = per
-            else:
-                line += f"  ratio to NS {method} {per / per_ns[method]:5.2f}"
-            print(line, flush=True)
+    for physics, method in engines:
+        ws, cs = np.array(per_w[(physics, method)]), np.array(per_c[(physics, method)])
+        per, cpu = float(np.median(ws)), float(np.median(cs))
+        ratios = ws / np.array(base_w)
+        its, traj = last[(physics, method)]
+        line = (f"{physics:3s} {method:3s}                {per * 1e3:9.2f} ms/step  "
+                f"ratio to numpy RK4 {np.median(ratios):6.2f} (range {ratios.min():.2f}-"
+                f"{ratios.max():.2f})  processor {cpu * 1e3:7.2f} ms/step "
+                f"ratio {np.median(cs / np.array(base_c)):5.2f}")
+        if method == "rk4" and physics == "ns":
+            line += (f"  FFT floor reached {floor / per:5.2f} "
+                     f"(processor {floor_cpu / cpu:5.2f})")
+        if method == "dg":
+            H = np.asarray(traj.energy)
+            line += (f"  iterations/step {its:5.2f}  "
+                     f"max |dH|/H {np.max(np.abs(H - H[0])) / abs(H[0]):.1e}  "
+                     f"min dS {np.min(np.diff(np.asarray(traj.entropy))):.1e}")
+        if physics == "ns":
+            per_ns[method] = per
+        else:
+            line += f"  ratio to NS {method} {per / per_ns[method]:5.2f}"
+        print(line, flush=True)
     print(f"load average during the run: {min(load):.1f} to {max(load):.1f}")
     rss = {}
     for size in a.sizes:

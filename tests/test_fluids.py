@@ -626,6 +626,43 @@ def test_ns2d_fused_field_is_the_composed_structure(ns):
     assert float(jnp.max(jnp.abs(fused - other))) > 1e6 * EPS * scale
 
 
+def test_ns2d_spectral_terms_are_the_field_in_fourier_variables(ns):
+    """spectral_terms' field (Basdevant's form of the bracket, four transforms) mapped back is
+    vector_field to round-off on a dealiased state, and inverse undoes forward there; the field
+    of another viscosity is far off (negative control)."""
+    system, z = ns
+    z0 = system.ravel(z)
+    forward, field, inverse = system.spectral_terms()
+    ref = system.vector_field(z0)
+    scale = float(jnp.max(jnp.abs(ref)))
+    assert float(jnp.max(jnp.abs(inverse(field(forward(z0))) - ref))) < 100 * EPS * scale
+    assert float(jnp.max(jnp.abs(inverse(forward(z0)) - z0))) < 100 * EPS * float(
+        jnp.max(jnp.abs(z0)))
+    other = ns2d.spectral_terms(system.replace(nu=0.0701))[1]
+    assert float(jnp.max(jnp.abs(inverse(other(forward(z0))) - ref))) > 1e6 * EPS * scale
+
+
+def test_transformed_rk4_is_the_tableau_rk4(ns):
+    """Classical RK4 stepped in the spectral variables (what ``fluid --method rk4`` runs for
+    the 2D fluid) gives the tableau RK4's states to round-off, as Runge-Kutta methods commute
+    with linear changes of variables; half the step differs by the truncation error (control:
+    the comparison can tell two fourth-order runs apart)."""
+    from metriplectic.cli._continuum import _tableau_rk4, classical_rk4
+
+    system, z = ns
+    z0 = system.ravel(z)
+    assert type(classical_rk4(system)) is not type(_tableau_rk4())
+
+    def last(method, dt):
+        traj = integrate(system, z0, 0.5, dt=dt, n_save=1, method=method, adaptive=False)
+        return np.asarray(traj.z)[-1]
+
+    ref = last(_tableau_rk4(), 0.05)
+    scale = float(np.max(np.abs(ref)))
+    assert float(np.max(np.abs(last(classical_rk4(system), 0.05) - ref))) < 1e3 * EPS * scale
+    assert float(np.max(np.abs(last(_tableau_rk4(), 0.025) - ref))) > 1e-9 * scale
+
+
 @pytest.mark.parametrize("B0", [0.0, 0.7])
 def test_mhd2d_fused_field_is_the_composed_structure(mhd, B0):
     mhd2d, system, z = mhd
@@ -670,16 +707,35 @@ def test_anderson_least_squares_is_numpys_minimum_norm_solution():
 
 def test_ns2d_fused_picard_residual_is_the_schemes_residual(ns):
     """The fused residual (ns2d.picard_residual, the Picard hook) equals the engine's composed
-    R = z1 - z0 - dt Phi, its h, s and M R at the iterate it returns, whose bath entropy solves
-    the S row exactly (R_S = 0); the unprojected iterate's R_S does not vanish (control)."""
+    R = z1 - z0 - dt Phi, its h, s and M R at the iterate it returns, whose bath entropy is set
+    from the energy balance: that iterate conserves H to round-off although its vorticity is
+    off the scheme by 1e-4 (the unprojected iterate does not: control), its entropy has risen
+    and it is flagged exact; iterating the hook's own map x <- x' - MR converges to the
+    scheme's solution, where the whole residual, the S row included, vanishes (the balance
+    row's fixed point is the discrete gradient's)."""
     system, z = ns
-    _fused_residual_matches_the_scheme(ns2d, system, z)
+    dt = 0.02
+    _, x, z0 = _fused_residual_matches_the_scheme(ns2d, system, z, dt, s_row_solved=False)
+    hook = ns2d.picard_residual(system, z0, dt, ns2d.viscous_preconditioner)
+    t = hook(x)
+    H0, S0 = float(system.H(z0)), float(system.S(z0))
+    assert abs(float(system.H(t.x)) - H0) < 10 * EPS * abs(H0)
+    assert abs(float(system.H(x)) - H0) > 1e-8 * abs(H0)
+    assert bool(t.exact) and float(system.S(t.x)) > S0
+    i = system.energy_scalars[0]
+    assert abs(float(t.r[i])) > 1e-8  # off the scheme, the balance row is not the S row
+    for _ in range(40):
+        t = hook(t.x - t.mr)
+    scale = float(jnp.max(jnp.abs(z0)))
+    assert float(jnp.max(jnp.abs(t.r))) < 1e3 * EPS * scale
+    assert abs(float(t.r[i])) < 1e3 * EPS
+    assert abs(float(system.H(t.x)) - H0) < 10 * EPS * abs(H0)
 
 
-def _fused_residual_matches_the_scheme(module, system, z, dt=0.02):
+def _fused_residual_matches_the_scheme(module, system, z, dt=0.02, s_row_solved=True):
     """Assert ``module.picard_residual`` equals the engine's composed residual (R, h, s, M R)
-    at the iterate it returns, with R_S = 0 there and not at the unprojected iterate; returns
-    (R, the unprojected iterate, z0)."""
+    at the iterate it returns, with (``s_row_solved``) R_S = 0 there and not at the unprojected
+    iterate; returns (R, the unprojected iterate, z0)."""
     from metriplectic.integrators import dg_scheme as dg
 
     z0 = system.ravel(z)
@@ -691,10 +747,11 @@ def _fused_residual_matches_the_scheme(module, system, z, dt=0.02):
     mr = system.layout.ravel(module.viscous_preconditioner(st(z0), st(r), dt, system.params))
     for got, ref in ((t.r, r), (t.h, h), (t.s, s), (t.mr, mr)):
         assert float(jnp.max(jnp.abs(got - ref))) < 100 * EPS * float(jnp.max(jnp.abs(z0)))
-    i = system.energy_scalars[0]
-    assert abs(float(r[i])) < 10 * EPS
-    raw = x - z0 - dt * dg._discrete_field_terms(system, z0, x, True, False)[0]
-    assert abs(float(raw[i])) > 1e-8
+    if s_row_solved:
+        i = system.energy_scalars[0]
+        assert abs(float(r[i])) < 10 * EPS
+        raw = x - z0 - dt * dg._discrete_field_terms(system, z0, x, True, False)[0]
+        assert abs(float(raw[i])) > 1e-8
     return r, x, z0
 
 

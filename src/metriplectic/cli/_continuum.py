@@ -207,20 +207,87 @@ def steps_and_records(dt: float, t_end: float, save_every: int) -> tuple[int, in
     return steps, steps // save_every
 
 
-@functools.lru_cache(maxsize=1)
-def classical_rk4() -> Any:
+def classical_rk4(system: Any = None) -> Any:
     r"""The classical fourth-order Runge-Kutta method as a :class:`diffrax.AbstractERK` (diffrax
     ships no classical RK4): tableau :math:`c = (\tfrac12, \tfrac12, 1)`,
     :math:`b = (\tfrac16, \tfrac13, \tfrac13, \tfrac16)`, no error estimate (fixed step only),
     linear interpolation between step ends (saves fall on step ends). One instance, so that
-    every run shares its compiled programs."""
+    every run shares its compiled programs.
+
+    For a ``system`` with the hook ``spectral_terms()`` (``(forward, field, inverse)``: the
+    field in linearly transformed variables, e.g. :func:`metriplectic.fluids.ns2d.spectral_terms`)
+    the same method stepped in those variables (:func:`_transformed_rk4`)."""
+    if system is not None and hasattr(system, "spectral_terms"):
+        return _transformed_rk4()
+    return _tableau_rk4()
+
+
+@functools.lru_cache(maxsize=1)
+def _step_end_linear() -> Any:
     import diffrax
-    import numpy as np
-    from diffrax._solver.runge_kutta import AbstractERK, ButcherTableau
 
     class _StepEndLinear(diffrax.LocalLinearInterpolation):
         def __init__(self, *, t0: Any, t1: Any, y0: Any, y1: Any, k: Any = None) -> None:
             self.t0, self.t1, self.y0, self.y1 = t0, t1, y0, y1
+
+    return _StepEndLinear
+
+
+@functools.lru_cache(maxsize=1)
+def _transformed_rk4() -> Any:
+    r"""Classical RK4 in the variables of the system's ``spectral_terms()`` hook: with
+    :math:`\hat y = T y` (``forward``), :math:`\hat f = T f T^{-1}` (``field``),
+    :math:`k_1 = \hat f(\hat y_0)`, :math:`k_2 = \hat f(\hat y_0 + \tfrac h2 k_1)`,
+    :math:`k_3 = \hat f(\hat y_0 + \tfrac h2 k_2)`, :math:`k_4 = \hat f(\hat y_0 + hk_3)`,
+    :math:`y_1 = T^{-1}\big(\hat y_0 + \tfrac h6(k_1 + 2k_2 + 2k_3 + k_4)\big)`
+    (``inverse``): the tableau method of :func:`classical_rk4` to round-off, as Runge-Kutta
+    methods commute with linear changes of variables. The system reaches the step as the
+    term's ``args`` (what :func:`metriplectic.integrate` passes), so one instance serves every
+    system with the hook."""
+    from typing import ClassVar
+
+    import diffrax
+    import jax
+
+    def axpy(a: Any, x: Any, y: Any) -> Any:
+        return jax.tree_util.tree_map(lambda xi, yi: yi + a * xi, x, y)
+
+    class TransformedRK4(diffrax.AbstractSolver):
+        term_structure: ClassVar = diffrax.AbstractTerm
+        interpolation_cls: ClassVar = _step_end_linear()
+
+        def order(self, terms: Any) -> int:
+            return 4
+
+        def init(self, terms: Any, t0: Any, t1: Any, y0: Any, args: Any) -> None:
+            return None
+
+        def step(self, terms: Any, t0: Any, t1: Any, y0: Any, args: Any, solver_state: Any,
+                 made_jump: Any) -> tuple:
+            forward, field, inverse = args.spectral_terms()
+            h = t1 - t0
+            yh = forward(y0)
+            k1 = field(yh)
+            k2 = field(axpy(0.5 * h, k1, yh))
+            k3 = field(axpy(0.5 * h, k2, yh))
+            k4 = field(axpy(h, k3, yh))
+            incr = jax.tree_util.tree_map(lambda a, b, c, d: a + 2 * b + 2 * c + d,
+                                          k1, k2, k3, k4)
+            y1 = inverse(axpy(h / 6, incr, yh)).astype(y0.dtype)
+            return y1, None, {"y0": y0, "y1": y1}, None, diffrax.RESULTS.successful
+
+        def func(self, terms: Any, t0: Any, y0: Any, args: Any) -> Any:
+            return terms.vf(t0, y0, args)
+
+    return TransformedRK4()
+
+
+@functools.lru_cache(maxsize=1)
+def _tableau_rk4() -> Any:
+    import numpy as np
+    from diffrax._solver.runge_kutta import AbstractERK, ButcherTableau
+
+    _StepEndLinear = _step_end_linear()
 
     class ClassicalRK4(AbstractERK):
         tableau = ButcherTableau(
@@ -248,7 +315,7 @@ def _integrate(setup: Setup, method: str, z: Any, t0: float, rows: int, save_eve
     if method == "dg":
         kwargs.update(method="discrete-gradient", solver=setup.solver)
     else:
-        kwargs.update(method=classical_rk4(), adaptive=False)
+        kwargs.update(method=classical_rk4(setup.system), adaptive=False)
     system = setup.system
     return integrate(system, system.ravel(z), t0 + rows * save_every * setup.dt, t0=t0,
                      dt=setup.dt, n_save=rows, observables=setup.series, **kwargs)

@@ -84,6 +84,15 @@ def add_parser(sub: Any) -> None:
 #: (docs/fluids.md, section 6).
 NS2D_EXTRAPOLATE = 4
 
+#: The 2D discrete gradient's state accuracy (``Picard(state_tol=...)``): its fused residual
+#: solves the bath row from the energy balance at every iterate (``ns2d.picard_residual``), so
+#: H is exact and S monotone at every iterate and only the vorticity is iterated, to 1e-9
+#: relative per step: a thousandth of the step's local error (1.1e-6 relative at 256^2 and
+#: dt = 0.005, 7.8e-6 at the default 64^2 and dt = 0.01, one step against two and four half
+#: steps). The other continuum commands keep ``STATE_TOL``. 3.0-3.3 evaluations per step at
+#: 256^2 and dt = 0.005 instead of 4 (docs/fluids.md, "The fused discrete-gradient residual").
+NS2D_STATE_TOL = 1.0e-9
+
 #: Per problem: viscosity, conductivity, dt, t_end, save_every (the documented defaults).
 _DEFAULTS: dict[str, dict[str, Any]] = {
     "sound-wave": {"viscosity": 0.02, "conductivity": 0.02, "dt": 0.02, "t_end": 20.0,
@@ -244,7 +253,7 @@ def _setup_2d(args: argparse.Namespace) -> Any:
 
     from ..fluids import ns2d
     from ..integrators.solvers import Picard
-    from ._continuum import STATE_TOL, Setup
+    from ._continuum import Setup
 
     n = args.grid
     system = ns2d.ns2d_system(n, nu=args.viscosity, C=args.heat_capacity)
@@ -272,7 +281,7 @@ def _setup_2d(args: argparse.Namespace) -> Any:
                 "v": -np.fft.irfft2(1j * kx * ph, s=(n, n))}
 
     solver = Picard(preconditioner=ns2d.viscous_preconditioner, anderson=3,
-                    state_tol=STATE_TOL, extrapolate=NS2D_EXTRAPOLATE) \
+                    state_tol=NS2D_STATE_TOL, extrapolate=NS2D_EXTRAPOLATE) \
         if args.method == "dg" else None
     return Setup(system=system, z0=z0, dt=args.dt, t_end=args.t_end,
                  save_every=args.save_every, series=series, fields=fields, dims=("x", "y"),

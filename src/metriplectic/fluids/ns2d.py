@@ -65,12 +65,13 @@ from ..operators import GradientMetric, Operator
 enable_x64()
 
 _TINY = float(np.finfo(np.float64).tiny)
+_EPS = float(np.finfo(np.float64).eps)
 
 __all__ = [
     "DEFAULTS", "PROBLEMS", "bath_energy", "bath_entropy_closed_form", "energy", "enstrophy",
     "entropy", "fused_field", "grid", "kinetic_energy", "mechanical_energy", "metric_apply",
     "metric_mv", "ns2d_system", "picard_residual", "poisson_apply", "poisson_mv",
-    "random_vorticity", "state",
+    "random_vorticity", "spectral_terms", "state",
     "stream_energy", "taylor_green", "taylor_green_energy", "temperature", "velocity",
     "viscous_preconditioner",
 ]
@@ -260,12 +261,77 @@ def _system_class() -> type:
         def vector_field(self, z: jax.Array) -> jax.Array:
             return self.layout.ravel(fused_field(self._structured(z), self.params, self.zeta))
 
+        def spectral_terms(self) -> Any:
+            """The field in dealiased Fourier variables (:func:`spectral_terms`), for the
+            transformed classical RK4 of ``--method rk4``."""
+            return spectral_terms(self)
+
         def picard_terms(self, z0: jax.Array, dt: Any, preconditioner: Any) -> Any:
             """The discrete-gradient residual fused in Fourier space
             (:func:`picard_residual`), for :class:`metriplectic.Picard`."""
             return picard_residual(self, z0, dt, preconditioner)
 
     return NS2DSystem
+
+
+def spectral_terms(system: Any) -> tuple[Any, Any, Any]:
+    r"""The vector field in the variables :math:`\hat z = (\Pi\hat\omega, S)` (the rfft2
+    spectrum inside the 2/3 mask, and the bath entropy): ``(forward, field, inverse)``, with
+    ``field`` :math:`= \mathcal F\circ f\circ\mathcal F^{-1}` in four real transforms
+    instead of :func:`fused_field`'s six.
+
+    A Runge-Kutta method commutes with a fixed linear change of variables, so classical RK4
+    stepped in :math:`\hat z` (``forward`` once per step, four ``field`` evaluations,
+    ``inverse`` once) is the RK4 of :func:`fused_field` to round-off for states inside the
+    mask, which the field preserves (its bracket is projected, its viscous term diagonal) and
+    every initial state of the commands lies in: 18 transforms per step against 24 (and the
+    20 of a spectral-state NumPy code). ``forward`` drops the modes outside the mask (the
+    usual projection of a dealiased pseudo-spectral code).
+
+    The bracket in Basdevant's form (J. Comput. Phys. 1983), derived: with
+    :math:`u = \partial_y\varphi`, :math:`v = -\partial_x\varphi` (so
+    :math:`\partial_xu + \partial_yv = 0`, :math:`\omega = \partial_xv - \partial_yu`),
+    expanding both sides with the divergence condition gives
+
+    .. math::
+
+        u\cdot\nabla\omega = (\partial_x^2 - \partial_y^2)(uv)
+            + \partial_x\partial_y(v^2 - u^2),
+
+    so :math:`\dot{\hat\omega} = \Pi\big[(k_x^2 - k_y^2)\widehat{uv}
+    + k_xk_y\widehat{v^2 - u^2}\big] - \zeta\nu|k|^2\hat\omega`: two inverse transforms
+    (:math:`u, v`) and two forward (:math:`uv`, :math:`v^2 - u^2`); for dealiased factors the
+    products are exact on the retained modes, so this is the projected bracket
+    :math:`\Pi P(\omega)\Pi\varphi` of :func:`fused_field` (tested to round-off).
+    :math:`\dot S = \zeta(\nu/T)\langle\Delta\varphi, \Delta\varphi\rangle` by Parseval."""
+    params, zeta = system.params, system.zeta
+    nu, C = params["nu"], params["C"]
+
+    def forward(y: jax.Array) -> tuple[jax.Array, jax.Array]:
+        zs = system._structured(y)
+        gr = grid(zs)
+        return gr.fft(zs["omega"]) * gr.multipliers()["mask"], zs["S"]
+
+    def field(zh: tuple[jax.Array, jax.Array]) -> tuple[jax.Array, jax.Array]:
+        w_h, S = zh
+        gr = Grid2D(*dict(system.layout.fields)["omega"], average=True)
+        m = gr.multipliers()
+        ikx, iky, k2 = m["ikx"], m["iky"], m["k2"]
+        phi_h = w_h * m["inv_k2"]
+        u, v = gr.ifft(jnp.stack([iky * phi_h, -ikx * phi_h]))
+        q = gr.fft(jnp.stack([u * v, v * v - u * u]))
+        adv = (iky * iky - ikx * ikx) * q[0] - ikx * iky * q[1]
+        T = jnp.exp(S[0] / C)
+        lap_phi = k2 * phi_h
+        S_dot = zeta * (nu / T) * gr.spectral_pairing(lap_phi, lap_phi)
+        return m["mask"] * adv - zeta * nu * k2 * w_h, jnp.reshape(S_dot, (1,))
+
+    def inverse(zh: tuple[jax.Array, jax.Array]) -> jax.Array:
+        w_h, S = zh
+        gr = Grid2D(*dict(system.layout.fields)["omega"], average=True)
+        return system.layout.ravel({"omega": gr.ifft(w_h), "S": S})
+
+    return forward, field, inverse
 
 
 def picard_residual(system: Any, z0: jax.Array, dt: Any, preconditioner: Any) -> Any:
@@ -292,10 +358,28 @@ def picard_residual(system: Any, z0: jax.Array, dt: Any, preconditioner: Any) ->
     bath entropy is set to it (the returned iterate), so that only the vorticity is iterated
     and :math:`\bar s\cdot R = R_S` is round-off at every iterate.
 
+    That closed form is not used as it stands: each iterate's bath is set instead from the
+    energy balance :math:`E(S_1) = E(S_0) + E_K(\omega_0) - E_K(\omega_1)`, i.e.
+    :math:`S_1 = S_0 + C\ln\big(1 + (E_K(\omega_0) - E_K(\omega_1))/(Ce^{S_0/C})\big)`, with
+    :math:`E_K(\omega_1) = \tfrac12\langle\varphi_1, \omega_1\rangle` by Parseval from
+    :math:`\hat\omega_1`. By the discrete-gradient identity :math:`E_K(\omega_1) - E_K(\omega_0)
+    = \langle\varphi_m, R_\omega\rangle - \Delta t\,\zeta\nu D`, the two agree when
+    :math:`R_\omega = 0` (the fixed point is the discrete gradient's), and every iterate
+    conserves :math:`H` to round-off by construction, whatever its :math:`R_\omega`. Its
+    entropy increment is :math:`\Delta S` itself, non-negative whenever the iterate's kinetic
+    energy has not grown (:math:`\Delta t\,\zeta\nu D` exceeds the residual's share by many
+    orders at any useful tolerance); ``PicardTerms.exact`` reports :math:`\Delta S \ge
+    -16\epsilon\max(1, |S_0|)`, so the engine iterates the vorticity to ``state_tol`` only
+    instead of until :math:`\langle\varphi_m, R_\omega\rangle` is at round-off (one Picard
+    evaluation fewer per step at 256² and :math:`\Delta t = 0.005`, docs/fluids.md). The
+    reported :math:`R_S` is the discrete-gradient row's, :math:`\Delta S - \Delta t\,\zeta\nu
+    D/\bar T`.
+
     Transforms per evaluation: one forward (:math:`\hat\omega_1`; :math:`\hat\omega_0` once
-    per step), the bracket's two inverse and two forward, and three inverse, batched
-    (:math:`R_\omega`, the preconditioned :math:`MR_\omega`, and :math:`\varphi_m` for
-    :math:`\bar h`): eight, against thirteen for the composed products and the separate
+    per step), the bracket's two inverse and two forward, two inverse, batched
+    (:math:`R_\omega` and the preconditioned :math:`MR_\omega`), and :math:`\varphi_m` for
+    :math:`\bar h`, which the engine does not read when ``exact`` is given (so it is not
+    computed): seven, against thirteen for the composed products and the separate
     preconditioner. The preconditioned residual is formed here only for
     :func:`viscous_preconditioner` (a division per mode); any other preconditioner is applied
     by the engine. ``size`` (the scale of :math:`\Phi` in the engine's floor) is
@@ -313,6 +397,8 @@ def picard_residual(system: Any, z0: jax.Array, dt: Any, preconditioner: Any) ->
     w0_h = gr.fft(w0)  # once per step, outside the iteration
     S0 = z0s["S"][0]
     E0 = C * jnp.exp(S0 / C)
+    EK0 = 0.5 * gr.spectral_pairing(w0_h * inv_k2, w0_h)
+    monotone_floor = -16.0 * _EPS * jnp.maximum(1.0, jnp.abs(S0))
     spectral_m = preconditioner is viscous_preconditioner
     cn = 1.0 / (1.0 + 0.5 * dt * nu * k2)
 
@@ -323,24 +409,27 @@ def picard_residual(system: Any, z0: jax.Array, dt: Any, preconditioner: Any) ->
         wm = 0.5 * (w0 + w1)
         phi_h = 0.5 * (w0_h + w1_h) * inv_k2
         D = gr.spectral_pairing(k2 * phi_h, k2 * phi_h)
-        dS = C * jnp.log1p(dt * zeta * nu * D / E0)  # R_S = 0 (see the docstring)
+        EK1 = 0.5 * gr.spectral_pairing(w1_h * inv_k2, w1_h)
+        dS = C * jnp.log1p((EK0 - EK1) / E0)  # the energy balance (see the docstring)
         ratio = jnp.where(dS == 0, 1.0, jnp.expm1(dS / C) / jnp.where(dS == 0, 1.0, dS / C))
         T_bar = (E0 / C) * ratio  # (E(S1) - E(S0)) / (S1 - S0)
         (bracket,) = poisson_2d_rows_hat(gr, phi_h[None], (((wm, 0),),))
         r_h = w1_h - w0_h - dt * (bracket - zeta * nu * k2 * k2 * phi_h)
         r_S = dS - dt * zeta * nu * D / T_bar
-        stack = [r_h, phi_h] + ([r_h * cn] if spectral_m else [])
-        back = gr.ifft(jnp.stack(stack))
+        # phi_m on its own: it is h's field, which the engine reads only when it tests the
+        # energy through h.R, i.e. never with ``exact`` (then the transform is not computed)
+        back = gr.ifft(jnp.stack([r_h, r_h * cn] if spectral_m else [r_h]))
+        phi_m = gr.ifft(phi_h)
         S1 = jnp.reshape(S0 + dS, (1,))
         x_new = system.layout.ravel({"omega": w1, "S": S1})
         r = system.layout.ravel({"omega": back[0], "S": jnp.reshape(r_S, (1,))})
-        h = system.layout.ravel(gr.to_coordinates({"omega": back[1],
+        h = system.layout.ravel(gr.to_coordinates({"omega": phi_m,
                                                    "S": jnp.reshape(T_bar, (1,))}))
         s = system.layout.ravel({"omega": jnp.zeros_like(w1), "S": jnp.ones((1,))})
         size = jnp.max(jnp.abs(x_new - z0 - r)) / jnp.maximum(jnp.abs(dt), _TINY)
-        mr = (system.layout.ravel({"omega": back[2], "S": jnp.reshape(r_S, (1,))})
+        mr = (system.layout.ravel({"omega": back[1], "S": jnp.reshape(r_S, (1,))})
               if spectral_m else None)
-        return PicardTerms(x_new, r, size, h, s, mr)
+        return PicardTerms(x_new, r, size, h, s, mr, exact=dS >= monotone_floor)
 
     return terms
 

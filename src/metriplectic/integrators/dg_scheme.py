@@ -336,7 +336,13 @@ class PicardTerms(NamedTuple):
     :math:`x' = x` or :math:`x` with some rows replaced by their exact solution given the
     others; :math:`R(x')`, the size of :math:`\Phi`, the discrete gradients :math:`\bar h`,
     :math:`\bar s` at :math:`(z_0, x')` (all flat), and :math:`MR(x')` (``None``: the engine
-    applies the solver's preconditioner)."""
+    applies the solver's preconditioner), and ``exact``: ``None`` (the engine tests energy and
+    entropy through :math:`\bar h\cdot R`, :math:`\bar s\cdot R`) or a boolean scalar, true when
+    the iterate :math:`x'` conserves :math:`H` to round-off *by construction* and does not
+    lower :math:`\mathcal S` (e.g. a bath row solved from the energy balance
+    :math:`E(S_1) = E(S_0) - (H_\mathrm{mech}(x') - H_\mathrm{mech}(z_0))` at every iterate,
+    whose fixed point is the discrete gradient's): then only the state is iterated to
+    ``state_tol``."""
 
     x: jax.Array
     r: jax.Array
@@ -344,6 +350,7 @@ class PicardTerms(NamedTuple):
     h: jax.Array
     s: jax.Array
     mr: jax.Array | None = None
+    exact: jax.Array | None = None
 
 
 class _Linear(NamedTuple):
@@ -592,7 +599,9 @@ def _picard_step(
     ``state_tol``, the accuracy wanted of the state itself (far below the scheme's truncation
     error, far above the round-off floor of large grids, where :math:`\|MR\|` stalls at
     :math:`10^{-13}`-:math:`10^{-12}` relative while :math:`\bar h\cdot R` is at
-    :math:`10^{-19}`). No stagnation rule: a step that never passes fails.
+    :math:`10^{-19}`). A fused residual whose iterates are energy-exact and entropy-monotone
+    by construction says so (``PicardTerms.exact``), which replaces the first two tests. No
+    stagnation rule: a step that never passes fails.
 
     With ``linear.patience`` :math:`= p`, a step fails as soon as :math:`\|R\|_\infty` has not
     fallen below its smallest value for :math:`p` sweeps (an iteration that does not contract
@@ -657,7 +666,7 @@ def _picard_step(
 
     def body(carry: tuple) -> tuple:
         k, x, _, prev, _, dF, dG, f_old, g_old, _, best, since = carry
-        x, r, size, h, s, mr = evaluate(x)
+        x, r, size, h, s, mr, by_construction = evaluate(x)
         f = -(apply_M(r) if mr is None else mr)
         g = x + f
         if m > 0:
@@ -692,7 +701,8 @@ def _picard_step(
             scale_h = jnp.maximum(H0, jnp.dot(jnp.abs(h), dz))
             scale_s = jnp.maximum(jnp.maximum(S0, jnp.dot(jnp.abs(s), dz)), 1.0)
             exact = ((jnp.abs(jnp.dot(h, r)) <= tol * scale_h)
-                     & (jnp.abs(jnp.dot(s, r)) <= tol * scale_s))
+                     & (jnp.abs(jnp.dot(s, r)) <= tol * scale_s)
+                     if by_construction is None else by_construction)
             # the first iterate (an extrapolated start can already be within state_tol) is
             # always corrected once: a linear step is then solved exactly, not to state_tol
             converged = (k >= 1) & exact & (dn <= state_tol * scale)
