@@ -287,3 +287,30 @@ def test_a_system_without_a_metric_makes_one_hamiltonian_step() -> None:
     with pytest.raises(ValueError, match="^hamiltonian_flow: replaces a sub-step"):
         integrate(system, BATH_Z0, 1.0, method=dg.DiscreteGradient(hamiltonian_flow=rotation),
                   dt=0.1)
+
+
+def test_a_run_of_caller_flows_checks_its_start_on_the_first_row(monkeypatch) -> None:
+    """Every sub-step a caller flow: the engine never evaluates the field, so no program of
+    the start's field is compiled, and H, S at z0 are checked on the run's first row, the same
+    one-line error as for any run: a bath entropy s = 800 overflows e^s in H. The negative
+    control: the same start with the engine's own sub-steps is refused by the usual check."""
+    from metriplectic import _cache
+
+    system = _bath()
+    method = dg.DiscreteGradient(split="strang", hamiltonian_flow=rotation, metric_flow=friction)
+    names: list[str] = []
+    compiled = _cache.compiled
+
+    def recording(name: str, *args: Any, **kwargs: Any) -> Any:
+        names.append(name)
+        return compiled(name, *args, **kwargs)
+
+    monkeypatch.setattr(_cache, "compiled", recording)
+    traj = integrate(system, BATH_Z0, 0.4, method=method, dt=0.2, n_save=2)
+    assert names == ["dg-solve"], names
+    np.testing.assert_allclose(traj.z[-1], _bath_exact(0.4), rtol=0, atol=1e-3)
+    hot = np.array([1.0, 0.5, 800.0])
+    for m in (method, dg.DiscreteGradient(split="strang")):
+        with pytest.raises(ValueError, match=r"^z0: H\(z0\) is not finite") as info:
+            integrate(system, hot, 0.4, method=m, dt=0.2, n_save=2)
+        assert "\n" not in str(info.value)

@@ -314,8 +314,11 @@ def integrate(
         raise ValueError(f"save_states: expected True or False; got {save_states!r}")
     if event is not None and not callable(event):
         raise ValueError(f"event: expected a function (t, z, system) -> bool; got {event!r}")
+    # a split scheme whose every sub-step is the caller's flow never evaluates the field: H and
+    # S at the start are checked on the run's first row instead (no program of their own)
+    flows_only = info.family == "discrete-gradient" and _caller_flows_only(system, dg_config)
     if members is None:
-        f0 = _check_initial_values(system, z0)
+        f0 = None if flows_only else _check_initial_values(system, z0)
     else:
         f0 = np.stack([_check_initial_values(s, z) for s, z in zip(members, z0)])
     # an event may stop an ensemble run long before t_end: its rate says nothing then
@@ -422,23 +425,43 @@ def _initial_values(system: MetriplecticSystem, z0: jax.Array) -> tuple:
     return system.H(z0), system.S(z0), system.vector_field(z0)
 
 
-def _check_initial_values(system: MetriplecticSystem, z0: np.ndarray) -> np.ndarray:
+def _caller_flows_only(system: MetriplecticSystem, config: Any) -> bool:
+    """Whether every sub-step of the split scheme ``config`` is a flow the caller gave (the
+    engine then never evaluates J, G or the gradients)."""
+    from .integrators.dg_scheme import _substeps, split_name
+
+    if config is None or split_name(config.split) is False:
+        return False
+    flows = {"hamiltonian": config.hamiltonian_flow, "metric": config.metric_flow}
+    return all(flows[part] is not None for part, _ in _substeps(system, config.split))
+
+
+def _check_initial_values(system: MetriplecticSystem, z0: np.ndarray,
+                          start: tuple | None = None) -> np.ndarray | None:
     """H, S and the field must be finite at the start; if not, name the inputs behind it.
 
-    Returns the field at ``z0`` (for :func:`_check_explicit_rate`).
+    Returns the field at ``z0`` (for :func:`_check_explicit_rate`). ``start``: ``(H, S)`` at
+    ``z0`` already evaluated (the first row of a run whose scheme never uses the field),
+    checked without the field.
     """
     from ._cache import call_on_system
     from .validation import raise_non_finite
 
-    # one compiled (and cached) program: evaluated op by op, the field costs dozens of compiles
-    H, S, f = call_on_system("initial-values", _initial_values, system, np.asarray(z0))
+    if start is None:
+        # one compiled (and cached) program: evaluated op by op, the field costs dozens of
+        # compiles
+        H, S, f = call_on_system("initial-values", _initial_values, system, np.asarray(z0))
+    else:
+        (H, S), f = start, None
     inputs = {"z0": z0, **{k: np.asarray(v) for k, v in system.params.items()}}
-    for label, value in (("H(z0)", H), ("S(z0)", S), ("the vector field at z0", f)):
+    checks = (("H(z0)", H), ("S(z0)", S)) + ((("the vector field at z0", f),) if f is not None
+                                              else ())
+    for label, value in checks:
         if not np.all(np.isfinite(np.asarray(value))):
             raise_non_finite(label, inputs, blame="z0",
                              advice="choose inputs where the energy, the entropy and the field "
                              "are finite")
-    return np.asarray(f)
+    return None if f is None else np.asarray(f)
 
 
 def _check_explicit_rate(system: MetriplecticSystem, z0: np.ndarray, f: np.ndarray, t0: float,
@@ -694,10 +717,15 @@ def _integrate_dg(
     save_every = n_steps // n_save
     cfg = discrete_gradient._Config.make(**config.options())
     event = options["event"]
+    check_start = None
+    if _caller_flows_only(system, config):
+        def check_start(H: np.ndarray, S: np.ndarray) -> None:
+            _check_initial_values(system, z0, start=(H[..., 0], S[..., 0]))
+
     run = discrete_gradient.run_scheme(
         system, z0, t0, dt_exact, n_steps, save_every, cfg, event=event,
         observables=options["observables"], save_states=options["save_states"],
-        progress=options["progress"],
+        progress=options["progress"], check_start=check_start,
     )
     ts = run.ts.copy()
     ts[-1] = t_end  # the end the caller asked for, not t0 + n_steps dt (equal to rounding)

@@ -187,8 +187,35 @@ def _solve_impl(system: MetriplecticSystem, z0: jax.Array, ts: jax.Array, dyn: t
     # every method saves on the grid ``ts`` (a run input, so that one program serves every step
     # size and step count); the discrete-gradient rows are its step-end states bit for bit
     # (:class:`~metriplectic.integrators.dg_solver.StepEndInterpolation`)
-    saveat = diffrax.SaveAt(ts=ts, t1=True, fn=save, solver_state=dg)
+    deferred = dg and not fields_only and plan.event is None
+    if deferred:
+        # the grid is padded to its bucket with copies of ts[-1] = t1, each a copy of the state
+        # there: the save function (observables of a large state, say) runs on the rows asked
+        # for only, once each, from one call site in the loop (one compilation of it). The
+        # last asked-for row is moved an ulp before t1, where the step-end interpolation gives
+        # the state at t1 bit for bit; the padded rows are zeros, overwritten below.
+        end = ts[-1]
+        last = jnp.argmax(ts == end)
+        ts = ts.at[last].set(jnp.nextafter(end, -jnp.inf))
+
+        def save_before_end(t: Any, y: jax.Array, args: MetriplecticSystem) -> Any:
+            shape = jax.eval_shape(save, t, y, args)
+            return jax.lax.cond(
+                t < end, save,
+                lambda *_: jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype),
+                                                  shape), t, y, args)
+
+        saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts, fn=save_before_end),
+                                      diffrax.SubSaveAt(t1=True, fn=lambda t, y, args: t)],
+                                solver_state=dg)
+    else:
+        saveat = diffrax.SaveAt(ts=ts, t1=True, fn=save, solver_state=dg)
     progress = diffrax.TextProgressMeter() if plan.progress else diffrax.NoProgressMeter()
+
+    # the program's outputs are host arrays, never differentiated: the scheme runs in plain
+    # while loops (diffrax's default, recursive checkpointing, prepares reverse-mode
+    # derivatives and makes a larger program to compile)
+    adjoint = {"adjoint": diffrax.ForwardMode()} if dg else {}
 
     def one(y0: jax.Array) -> tuple:
         sol = diffrax.diffeqsolve(
@@ -205,15 +232,24 @@ def _solve_impl(system: MetriplecticSystem, z0: jax.Array, ts: jax.Array, dyn: t
             event=event,
             throw=False,
             progress_meter=progress,
+            **adjoint,
         )
         ok = (sol.result == diffrax.RESULTS.successful) | (
             sol.result == diffrax.RESULTS.event_occurred
         )
         # with an event, diffrax compacts the saved rows: those before the stop, then the state
         # at the stop, then inf; sol.ts holds the actual time of every row
-        t_final = jnp.max(jnp.where(jnp.isfinite(sol.ts), sol.ts, -jnp.inf))
-        ys = sol.ys if not fields_only else {"z": sol.ys}
-        out = [sol.ts, ~ok, sol.stats["num_steps"], sol.stats["num_accepted_steps"],
+        sol_ts, ys = sol.ts, sol.ys
+        if deferred:  # every row from the last asked-for one on holds it (the t1 row too)
+            (ts_rows, ts_end), (rows, _) = sol_ts, ys
+            rows = jax.tree_util.tree_map(
+                lambda r: jnp.where((jnp.arange(r.shape[0]) >= last).reshape(
+                    (-1,) + (1,) * (r.ndim - 1)), r[last], r), rows)
+            sol_ts = jnp.concatenate([ts_rows.at[last].set(end), ts_end])
+            ys = jax.tree_util.tree_map(lambda r: jnp.concatenate([r, r[last][None]]), rows)
+        t_final = jnp.max(jnp.where(jnp.isfinite(sol_ts), sol_ts, -jnp.inf))
+        ys = ys if not fields_only else {"z": ys}
+        out = [sol_ts, ~ok, sol.stats["num_steps"], sol.stats["num_accepted_steps"],
                sol.stats["num_rejected_steps"], t_final]
         if plan.save_states:
             out += [ys["z"], system.H(ys["z"]), system.S(ys["z"])]

@@ -611,9 +611,12 @@ def run_scheme(
     observables: Any = (),
     save_states: bool = True,
     progress: bool = False,
+    check_start: Any = None,
 ) -> SchemeRun:
     """The scheme through the one :func:`diffrax.diffeqsolve` driver of
-    :mod:`metriplectic.integrate` (validated inputs; raises :class:`NewtonConvergenceError`)."""
+    :mod:`metriplectic.integrate` (validated inputs; raises :class:`NewtonConvergenceError`).
+    ``check_start(H, S)``: called with the run's energy and entropy rows before any step
+    failure is raised (the start's check of a run that never evaluates the field)."""
     from ._driver import _Plan, _solve
 
     if not config.split:
@@ -634,6 +637,8 @@ def run_scheme(
     ts[-1] = t_end
     out = _solve(system, z, ts, plan,
                  dyn=(np.float64(dt), np.float64(config.tol), np.int64(config.max_newton)))
+    if check_start is not None:
+        check_start(out.H, out.S)
     host = {k: np.atleast_1d(v) for k, v in out.dg.items()}
     batch = int(z.shape[0]) if z.ndim == 2 else None
     label = _SOLVER_LABELS[linear.kind]
