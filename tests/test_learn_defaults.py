@@ -50,7 +50,8 @@ def test_the_command_defaults_are_the_training_defaults() -> None:
 
 @pytest.mark.parametrize(("name", "span"), [(ANHARMONIC_BATH, 10.0), ("gas-containers", 10.0),
                                             ("thermoelastic-pendulum", 20.0),
-                                            ("conduction-chain", 30.0)])
+                                            ("conduction-chain", 30.0),
+                                            ("rigid-body-euler", 10.0)])
 def test_default_spans_are_the_documented_ones(name: str, span: float) -> None:
     assert learn_span(name) == span
 
@@ -75,6 +76,23 @@ def test_heat_chain_data_keep_energy_and_produce_entropy() -> None:
     assert np.all(np.diff(S, axis=1) > 0)
     spread = data.z.std(axis=-1)  # c = 1: S_i = ln T_i, so this is the spread of ln T
     assert np.all(spread[:, -1] < 0.2 * spread[:, 0])
+
+
+def test_rigid_body_euler_data_keep_energy_produce_entropy_and_stay_in_the_chart() -> None:
+    """The servo rigid body's trajectories in Euler angles (4 of 6 samples over the default
+    span, the second documented example): H kept to the integrator's tolerance, the servo's
+    S = L^2/2 rising, and every state far from the chart's gimbal lock (sin chi1 = 0)."""
+    from metriplectic.zoo import get_example
+
+    data = example_data("rigid-body-euler", n_traj=4, n_t=6, seed=2)
+    assert data.z.shape == (4, 6, 6) and data.t[-1] == pytest.approx(10.0)
+    system, _ = get_example("rigid-body-euler").build()
+    flat = jnp.asarray(data.z.reshape(-1, 6))
+    H = np.asarray(system.H(flat)).reshape(4, 6)
+    S = np.asarray(system.S(flat)).reshape(4, 6)
+    assert np.max(np.abs(H - H[:, :1]) / np.abs(H[:, :1])) < 1e-8
+    assert np.all(np.diff(S, axis=1) > 0)
+    assert np.min(np.abs(np.sin(data.z[..., 0]))) > 0.5
 
 
 def _ten_state_model(project: bool = True) -> MetriplecticNet:
