@@ -6,6 +6,8 @@
     python benchmarks/bench_learn.py gas-containers --noise 1e-3
     python benchmarks/bench_learn.py thermoelastic-pendulum      # t in [0, 20], the default span
     python benchmarks/bench_learn.py conduction-chain            # 10 cells, t in [0, 30]
+    python benchmarks/bench_learn.py rigid-body-euler            # 6 states, t in [0, 10]
+    python benchmarks/bench_learn.py rigid-body-euler --noise 1e-3
     python benchmarks/bench_learn.py gas-containers --finetune-steps 0   # derivative matching only
     python benchmarks/bench_learn.py thermoelastic-pendulum --sensitivity  # no training
 
