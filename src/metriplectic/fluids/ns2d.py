@@ -354,12 +354,10 @@ def picard_residual(system: Any, z0: jax.Array, dt: Any, preconditioner: Any) ->
 
     and :math:`R_S = 0` has the closed-form solution
     :math:`E(S_1) = E(S_0) + \Delta t\,\zeta\nu D`, i.e.
-    :math:`S_1 = S_0 + C\ln\big(1 + \Delta t\,\zeta\nu D/(Ce^{S_0/C})\big)`: each iterate's
-    bath entropy is set to it (the returned iterate), so that only the vorticity is iterated
-    and :math:`\bar s\cdot R = R_S` is round-off at every iterate.
+    :math:`S_1 = S_0 + C\ln\big(1 + \Delta t\,\zeta\nu D/(Ce^{S_0/C})\big)`.
 
-    That closed form is not used as it stands: each iterate's bath is set instead from the
-    energy balance :math:`E(S_1) = E(S_0) + E_K(\omega_0) - E_K(\omega_1)`, i.e.
+    Each iterate's bath (the returned iterate) is set instead from the energy balance
+    :math:`E(S_1) = E(S_0) + E_K(\omega_0) - E_K(\omega_1)`, i.e.
     :math:`S_1 = S_0 + C\ln\big(1 + (E_K(\omega_0) - E_K(\omega_1))/(Ce^{S_0/C})\big)`, with
     :math:`E_K(\omega_1) = \tfrac12\langle\varphi_1, \omega_1\rangle` by Parseval from
     :math:`\hat\omega_1`. By the discrete-gradient identity :math:`E_K(\omega_1) - E_K(\omega_0)
