@@ -663,6 +663,38 @@ def test_transformed_rk4_is_the_tableau_rk4(ns):
     assert float(np.max(np.abs(last(_tableau_rk4(), 0.025) - ref))) > 1e-9 * scale
 
 
+def test_transformed_rk4_rows_observables_and_events_are_the_tableau_rk4s(ns):
+    """Integrated in the spectral variables (the driver maps the state in once and back at each
+    saved row and event test), every saved row and observable is the tableau RK4's to
+    round-off, and an event on the entropy stops at the end of the first step past its
+    threshold, read off the tableau rows (control: that step is inside the run); half the step
+    differs (control: the rows can tell runs apart)."""
+    from metriplectic.cli._continuum import _tableau_rk4, classical_rk4
+
+    system, z = ns
+    z0 = system.ravel(z)
+    obs = {"enstrophy": lambda s: jnp.mean(s["omega"] ** 2)}
+
+    def run(method, dt, event=None):
+        return integrate(system, z0, 0.4, dt=dt, n_save=8, method=method, adaptive=False,
+                         observables=obs, event=event)
+
+    ref, new = run(_tableau_rk4(), 0.05), run(classical_rk4(system), 0.05)
+    scale = float(np.max(np.abs(ref.z)))
+    assert np.asarray(ref.z).shape == (9, system.dim)
+    assert float(np.max(np.abs(np.asarray(new.z) - np.asarray(ref.z)))) < 1e3 * EPS * scale
+    ens = np.asarray(ref.observables["enstrophy"])
+    assert np.max(np.abs(np.asarray(new.observables["enstrophy"]) - ens)) < 1e3 * EPS * ens[0]
+    half = run(_tableau_rk4(), 0.025)
+    assert float(np.max(np.abs(np.asarray(half.z) - np.asarray(ref.z)))) > 1e-9 * scale
+    S, t = np.asarray(ref.entropy), np.asarray(ref.t)
+    threshold = 0.5 * (S[2] + S[3])
+    expected = t[np.argmax(S > threshold)]
+    assert 0.0 < expected < 0.4
+    stop = run(classical_rk4(system), 0.05, lambda t, y, sys_: sys_.S(y) > threshold)
+    assert float(stop.stats["t_final"]) == pytest.approx(expected, abs=1e-12)
+
+
 @pytest.mark.parametrize("B0", [0.0, 0.7])
 def test_mhd2d_fused_field_is_the_composed_structure(mhd, B0):
     mhd2d, system, z = mhd

@@ -239,47 +239,94 @@ def _transformed_rk4() -> Any:
     :math:`\hat y = T y` (``forward``), :math:`\hat f = T f T^{-1}` (``field``),
     :math:`k_1 = \hat f(\hat y_0)`, :math:`k_2 = \hat f(\hat y_0 + \tfrac h2 k_1)`,
     :math:`k_3 = \hat f(\hat y_0 + \tfrac h2 k_2)`, :math:`k_4 = \hat f(\hat y_0 + hk_3)`,
-    :math:`y_1 = T^{-1}\big(\hat y_0 + \tfrac h6(k_1 + 2k_2 + 2k_3 + k_4)\big)`
-    (``inverse``): the tableau method of :func:`classical_rk4` to round-off, as Runge-Kutta
-    methods commute with linear changes of variables. The system reaches the step as the
-    term's ``args`` (what :func:`metriplectic.integrate` passes), so one instance serves every
-    system with the hook."""
+    :math:`\hat y_1 = \hat y_0 + \tfrac h6(k_1 + 2k_2 + 2k_3 + k_4)`: the tableau method of
+    :func:`classical_rk4` to round-off, as Runge-Kutta methods commute with linear changes of
+    variables. The system reaches the step as the term's ``args`` (what
+    :func:`metriplectic.integrate` passes), so one instance serves every system with the hook.
+
+    The driver integrates :math:`\hat y` itself (the solver hook ``state_variables``: it maps
+    :math:`y_0` in once and applies ``inverse`` only to the rows it saves, and linear
+    interpolation commutes with :math:`T^{-1}`), so a step costs the four field evaluations
+    alone; stepped on :math:`y` (``variables=False``, the instance this function returns), each
+    step maps in and back (:math:`y_1 = T^{-1}\hat y_1`)."""
     from typing import ClassVar
 
     import diffrax
+    import equinox as eqx
     import jax
 
     def axpy(a: Any, x: Any, y: Any) -> Any:
         return jax.tree_util.tree_map(lambda xi, yi: yi + a * xi, x, y)
 
     class TransformedRK4(diffrax.AbstractSolver):
+        variables: bool = eqx.field(static=True, default=False)  # y is the transformed state
         term_structure: ClassVar = diffrax.AbstractTerm
         interpolation_cls: ClassVar = _step_end_linear()
 
         def order(self, terms: Any) -> int:
             return 4
 
+        def state_variables(self, args: Any) -> tuple[Any, Any, Any, Any]:
+            """``(solver, vector_field, forward, inverse)``: this method stepping the
+            transformed state (complex leaves as real pairs, :func:`_real_variables`), the
+            term's field there, and the maps the driver applies to the initial state and to
+            each saved row."""
+            forward, _, inverse = _real_variables(args)
+            return TransformedRK4(variables=True), _variables_rhs, forward, inverse
+
         def init(self, terms: Any, t0: Any, t1: Any, y0: Any, args: Any) -> None:
             return None
 
         def step(self, terms: Any, t0: Any, t1: Any, y0: Any, args: Any, solver_state: Any,
                  made_jump: Any) -> tuple:
-            forward, field, inverse = args.spectral_terms()
+            forward, field, inverse = (_real_variables(args) if self.variables
+                                       else args.spectral_terms())
             h = t1 - t0
-            yh = forward(y0)
+            yh = y0 if self.variables else forward(y0)
             k1 = field(yh)
             k2 = field(axpy(0.5 * h, k1, yh))
             k3 = field(axpy(0.5 * h, k2, yh))
             k4 = field(axpy(h, k3, yh))
             incr = jax.tree_util.tree_map(lambda a, b, c, d: a + 2 * b + 2 * c + d,
                                           k1, k2, k3, k4)
-            y1 = inverse(axpy(h / 6, incr, yh)).astype(y0.dtype)
+            y1 = axpy(h / 6, incr, yh)
+            if not self.variables:
+                y1 = inverse(y1).astype(y0.dtype)
             return y1, None, {"y0": y0, "y1": y1}, None, diffrax.RESULTS.successful
 
         def func(self, terms: Any, t0: Any, y0: Any, args: Any) -> Any:
             return terms.vf(t0, y0, args)
 
     return TransformedRK4()
+
+
+def _real_variables(system: Any) -> tuple[Any, Any, Any]:
+    """``system.spectral_terms()`` with every complex leaf of the transformed state stored as
+    the stack of its real and imaginary parts (diffrax's loop and interpolation on real
+    arrays; the field merges and splits them, elementwise)."""
+    import jax
+    import jax.numpy as jnp
+
+    forward, field, inverse = system.spectral_terms()
+    shapes = jax.eval_shape(forward, jax.ShapeDtypeStruct((system.dim,), jnp.float64))
+    kinds = jax.tree_util.tree_map(lambda a: bool(jnp.iscomplexobj(a)), shapes)
+
+    def split(tree: Any) -> Any:
+        return jax.tree_util.tree_map(lambda x, c: jnp.stack([x.real, x.imag]) if c else x,
+                                      tree, kinds)
+
+    def merge(tree: Any) -> Any:
+        return jax.tree_util.tree_map(lambda x, c: jax.lax.complex(x[0], x[1]) if c else x,
+                                      tree, kinds)
+
+    return (lambda y: split(forward(y)), lambda y: split(field(merge(y))),
+            lambda y: inverse(merge(y)))
+
+
+def _variables_rhs(t: Any, y: Any, system: Any) -> Any:
+    # the term's field on the transformed state (module-level: one compiled program per system
+    # functions, as the driver's own field)
+    return _real_variables(system)[1](y)
 
 
 @functools.lru_cache(maxsize=1)

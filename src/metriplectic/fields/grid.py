@@ -376,7 +376,9 @@ class Grid2D(_GridBase):
         if self.ny % 2 == 0:
             w[self.ny // 2] = 1.0
         re = ah.real * bh.real + ah.imag * bh.imag
-        return jnp.sum(re * jnp.asarray(w), axis=(-2, -1)) * (self.cell / (self.nx * self.ny))
+        # the column weights as a product with the rows (XLA's CPU reduction of the weighted
+        # array took twice as long)
+        return jnp.sum(re @ jnp.asarray(w), axis=-1) * (self.cell / (self.nx * self.ny))
 
 
 def grid_of(f: Any, *, L: float = TWO_PI, average: bool = False) -> Grid1D | Grid2D:

@@ -165,11 +165,23 @@ def _solve_impl(system: MetriplecticSystem, z0: jax.Array, ts: jax.Array, dyn: t
     import diffrax
 
     solver, controller, dt0 = _build_solver(plan, dyn)
-    event = None if plan.event is None else diffrax.Event(_EventCond(plan.event))
+    # a solver may step the state in other variables (its hook ``state_variables(system)``:
+    # the solver for them, and the linear maps in and back): the loop then carries those, the
+    # initial state is mapped in once and each saved row (and the event's argument) back
+    rhs, forward, inverse = _rhs, None, None
+    if plan.kind == "diffrax" and hasattr(solver, "state_variables"):
+        solver, rhs, forward, inverse = solver.state_variables(system)
+    event_fn = plan.event
+    if event_fn is not None and inverse is not None:
+        def event_fn(t: Any, y: Any, args: Any) -> Any:
+            return plan.event(t, inverse(y), args)
+    event = None if event_fn is None else diffrax.Event(_EventCond(event_fn))
     observables = plan.observables
     fields_only = not observables and plan.save_states
 
     def save(t: Any, y: jax.Array, args: MetriplecticSystem) -> Any:
+        if inverse is not None:
+            y = inverse(y)
         if fields_only:
             return y
         out: dict[str, jax.Array] = {}
@@ -218,8 +230,10 @@ def _solve_impl(system: MetriplecticSystem, z0: jax.Array, ts: jax.Array, dyn: t
     adjoint = {"adjoint": diffrax.ForwardMode()} if dg else {}
 
     def one(y0: jax.Array) -> tuple:
+        if forward is not None:
+            y0 = forward(y0)
         sol = diffrax.diffeqsolve(
-            diffrax.ODETerm(_rhs),
+            diffrax.ODETerm(rhs),
             solver,
             t0=ts[0],
             t1=ts[-1],
