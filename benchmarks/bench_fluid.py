@@ -67,12 +67,12 @@ def _solver(module):
     """The solver ``metriplectic fluid|mhd --method dg`` uses (cli/fluid.py, cli/mhd.py)."""
     import metriplectic as mp
     from metriplectic.cli._continuum import STATE_TOL
-    from metriplectic.cli.fluid import NS2D_EXTRAPOLATE, NS2D_STATE_TOL
+    from metriplectic.cli.fluid import NS2D_ANDERSON, NS2D_EXTRAPOLATE, NS2D_STATE_TOL
     from metriplectic.cli.mhd import MHD2D_EXTRAPOLATE
     from metriplectic.fluids import ns2d
 
     if module is ns2d:
-        return mp.Picard(preconditioner=module.viscous_preconditioner, anderson=3,
+        return mp.Picard(preconditioner=module.viscous_preconditioner, anderson=NS2D_ANDERSON,
                          state_tol=NS2D_STATE_TOL, extrapolate=NS2D_EXTRAPOLATE)
     return mp.Picard(preconditioner=module.viscous_preconditioner, anderson=3,
                      state_tol=STATE_TOL, extrapolate=MHD2D_EXTRAPOLATE)

@@ -8,9 +8,10 @@ A run steps :math:`N = t_\mathrm{end}/\Delta t` fixed steps and saves every ``--
 :class:`~metriplectic.GradientMetric`, the energy separable where the system declares it), with
 Picard iteration preconditioned by the Crank-Nicolson inverse of the linear dissipation where
 the module offers one (:func:`metriplectic.fluids.ns2d.viscous_preconditioner`), Anderson
-memory 3, each step started from the quadratic extrapolation of the last two and accepted when
-energy and entropy are exact to round-off and the state to :data:`STATE_TOL`, else the
-engine's default solver; ``--method rk4`` is :class:`diffrax.RK4` at the same fixed step. The
+memory 3 (none for the 2D fluid, :data:`metriplectic.cli.fluid.NS2D_ANDERSON`), each step
+started from the quadratic extrapolation of the last two and accepted when energy and
+entropy are exact to round-off and the state to :data:`STATE_TOL`, else the engine's default
+solver; ``--method rk4`` is classical RK4 (:func:`classical_rk4`) at the same fixed step. The
 records are integrated in equal segments (one compiled program for all of them), and after
 each segment ``--out`` is rewritten atomically as a checkpoint (``complete = 0``), so that
 ``--resume`` continues a killed run from its last record, bit for bit for either method.

@@ -84,6 +84,14 @@ def add_parser(sub: Any) -> None:
 #: (docs/fluids.md, section 6).
 NS2D_EXTRAPOLATE = 4
 
+#: The Anderson memory of the 2D discrete gradient's Picard iteration: none. With the
+#: Crank-Nicolson preconditioner and the quartic start the plain iteration needs as many
+#: evaluations (3.32 per step against 3.25 with memory 3 over the 2000 steps of
+#: ``fluid turbulence``, the same E_K(20) = 0.0949372; 3.30 against 3.33 at 256^2 and
+#: dt = 0.005) without the least-squares solve over the (3, n) history, 12-17 % of the step
+#: (docs/fluids.md, section 6).
+NS2D_ANDERSON = 0
+
 #: The 2D discrete gradient's state accuracy (``Picard(state_tol=...)``): its fused residual
 #: solves the bath row from the energy balance at every iterate (``ns2d.picard_residual``), so
 #: H is exact and S monotone at every iterate and only the vorticity is iterated, to 1e-9
@@ -280,7 +288,7 @@ def _setup_2d(args: argparse.Namespace) -> Any:
         return {"omega": st["omega"], "u": np.fft.irfft2(1j * ky * ph, s=(n, n)),
                 "v": -np.fft.irfft2(1j * kx * ph, s=(n, n))}
 
-    solver = Picard(preconditioner=ns2d.viscous_preconditioner, anderson=3,
+    solver = Picard(preconditioner=ns2d.viscous_preconditioner, anderson=NS2D_ANDERSON,
                     state_tol=NS2D_STATE_TOL, extrapolate=NS2D_EXTRAPOLATE) \
         if args.method == "dg" else None
     return Setup(system=system, z0=z0, dt=args.dt, t_end=args.t_end,
