@@ -236,3 +236,31 @@ def test_diffrax_solver_objects_are_methods() -> None:
     np.testing.assert_allclose(fixed.z[-1], by_name.z[-1], rtol=0, atol=1e-4)
     with pytest.raises(TypeError, match="^method: expected a method name"):
         mp.integrate(system, z0, 1.0, method=object())
+
+
+def test_the_scheme_compiles_its_save_function_once() -> None:
+    """The scheme saves its rows itself, from one call site in its step: the compiled program
+    holds one copy of the observables. diffrax's own saving (a Runge-Kutta method, the
+    negative control) compiles the save function more than once: in its per-step save loop,
+    in the branch it takes when t0 = t1 and at t1. Counted by an operation only the observable
+    uses (atan2) in the lowered programs."""
+    import jax.numpy as jnp
+
+    system, z0 = get_example("conduction-chain").build(N=7)
+    obs = {"angle": lambda z: jnp.arctan2(z[0], z[1])}
+    _cache.set_enabled(False)
+    try:
+        counts = {}
+        for method, extra in (("discrete-gradient", {"dt": 0.1}), ("dopri5", {})):
+            mark = len(_cache._memory)
+            traj = mp.integrate(system, z0, 1.0, method=method, n_save=5, observables=obs,
+                                save_states=False, **extra)
+            # the cache holds a program under two keys (its digest and this process's key)
+            programs = {id(p): p for p in list(_cache._memory.values())[mark:]}.values()
+            counts[method] = sum(p.as_text().count("atan2(") for p in programs)
+            np.testing.assert_allclose(traj.observables["angle"][0],
+                                       np.arctan2(z0[0], z0[1]), rtol=1e-15)
+    finally:
+        _cache.set_enabled(None)
+    assert counts["discrete-gradient"] == 1, counts
+    assert counts["dopri5"] >= 2, counts

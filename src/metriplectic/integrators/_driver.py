@@ -125,12 +125,13 @@ class _Solved(NamedTuple):
     dg: dict[str, np.ndarray] | None
 
 
-def _build_solver(plan: _Plan, dyn: tuple) -> tuple[Any, Any, Any]:
+def _build_solver(plan: _Plan, dyn: tuple, **saving: Any) -> tuple[Any, Any, Any]:
     """(solver, step-size controller, dt0) inside the traced program.
 
     ``dyn``: the scheme's ``(dt, newton_tol, max_newton)``, or a diffrax method's
     ``(rtol, atol)`` and, when one is given, ``dt0``: traced values, so that one program serves
-    every tolerance and step.
+    every tolerance and step. ``saving``: the scheme's own saving (``save_fn``, ``save_rows``,
+    ``save_every`` of :class:`~metriplectic.integrators.dg_solver.DiscreteGradientSolver`).
     """
     import diffrax
 
@@ -139,7 +140,7 @@ def _build_solver(plan: _Plan, dyn: tuple) -> tuple[Any, Any, Any]:
 
         dt, tol, max_newton = dyn
         solver = DiscreteGradientSolver(dt=dt, newton_tol=tol, max_newton=max_newton,
-                                        linear=plan.linear, enforce=plan.enforce)
+                                        linear=plan.linear, enforce=plan.enforce, **saving)
         return solver, diffrax.ConstantStepSize(), dt
     rtol, atol = dyn[0], dyn[1]
     dt0 = dyn[2] if plan.has_dt0 else None
@@ -164,8 +165,6 @@ def _solve_impl(system: MetriplecticSystem, z0: jax.Array, ts: jax.Array, dyn: t
     """
     import diffrax
 
-    solver, controller, dt0 = _build_solver(plan, dyn)
-    event = None if plan.event is None else diffrax.Event(_EventCond(plan.event))
     observables = plan.observables
     fields_only = not observables and plan.save_states
 
@@ -188,28 +187,23 @@ def _solve_impl(system: MetriplecticSystem, z0: jax.Array, ts: jax.Array, dyn: t
     # size and step count); the discrete-gradient rows are its step-end states bit for bit
     # (:class:`~metriplectic.integrators.dg_solver.StepEndInterpolation`)
     deferred = dg and not fields_only and plan.event is None
+    saving: dict[str, Any] = {}
     if deferred:
-        # the grid is padded to its bucket with copies of ts[-1] = t1, each a copy of the state
-        # there: the save function (observables of a large state, say) runs on the rows asked
-        # for only, once each, from one call site in the loop (one compilation of it). The
-        # last asked-for row is moved an ulp before t1, where the step-end interpolation gives
-        # the state at t1 bit for bit; the padded rows are zeros, overwritten below.
+        # the scheme saves the run itself (its rows are step ends, ``ts`` every
+        # ``save_every``-th): the save function (observables of a large state, say) runs on
+        # the rows asked for only, once each, from one call site in the step (one compilation
+        # of it), and diffrax keeps only the end. The grid is padded to its bucket with copies
+        # of ts[-1] = t1: those rows repeat the last asked-for one, set below.
         end = ts[-1]
         last = jnp.argmax(ts == end)
-        ts = ts.at[last].set(jnp.nextafter(end, -jnp.inf))
-
-        def save_before_end(t: Any, y: jax.Array, args: MetriplecticSystem) -> Any:
-            shape = jax.eval_shape(save, t, y, args)
-            return jax.lax.cond(
-                t < end, save,
-                lambda *_: jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype),
-                                                  shape), t, y, args)
-
-        saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts, fn=save_before_end),
-                                      diffrax.SubSaveAt(t1=True, fn=lambda t, y, args: t)],
-                                solver_state=dg)
+        every = jnp.maximum(jnp.round((ts[1] - ts[0]) / dyn[0]), 1).astype(jnp.int64)
+        saving = {"save_fn": lambda y, args: save(None, y, args), "save_rows": ts.shape[0],
+                  "save_every": every}
+        saveat = diffrax.SaveAt(t1=True, fn=lambda t, y, args: t, solver_state=True)
     else:
         saveat = diffrax.SaveAt(ts=ts, t1=True, fn=save, solver_state=dg)
+    solver, controller, dt0 = _build_solver(plan, dyn, **saving)
+    event = None if plan.event is None else diffrax.Event(_EventCond(plan.event))
     progress = diffrax.TextProgressMeter() if plan.progress else diffrax.NoProgressMeter()
 
     # the program's outputs are host arrays, never differentiated: the scheme runs in plain
@@ -241,11 +235,13 @@ def _solve_impl(system: MetriplecticSystem, z0: jax.Array, ts: jax.Array, dyn: t
         # at the stop, then inf; sol.ts holds the actual time of every row
         sol_ts, ys = sol.ts, sol.ys
         if deferred:  # every row from the last asked-for one on holds it (the t1 row too)
-            (ts_rows, ts_end), (rows, _) = sol_ts, ys
             rows = jax.tree_util.tree_map(
                 lambda r: jnp.where((jnp.arange(r.shape[0]) >= last).reshape(
-                    (-1,) + (1,) * (r.ndim - 1)), r[last], r), rows)
-            sol_ts = jnp.concatenate([ts_rows.at[last].set(end), ts_end])
+                    (-1,) + (1,) * (r.ndim - 1)), r[last], r), sol.solver_state["rows"])
+            # rows the run did not reach (a failed step) are unset, as diffrax leaves them
+            reached = jnp.arange(ts.shape[0]) < sol.solver_state["row"]
+            sol_ts = jnp.concatenate([jnp.where(reached | (jnp.arange(ts.shape[0]) > last),
+                                                ts, jnp.inf), sol_ts])
             ys = jax.tree_util.tree_map(lambda r: jnp.concatenate([r, r[last][None]]), rows)
         t_final = jnp.max(jnp.where(jnp.isfinite(sol_ts), sol_ts, -jnp.inf))
         ys = ys if not fields_only else {"z": ys}

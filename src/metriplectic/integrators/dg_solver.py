@@ -67,6 +67,14 @@ class DiscreteGradientSolver(diffrax.AbstractSolver):
     limit (arrays, so that one compiled solve serves every value); ``linear``: the linear solver
     and the split flag (static); ``enforce``: the discrete degeneracies (``False`` only for a
     negative control).
+
+    ``save_fn(y, args)`` (static), ``save_rows`` (static) and ``save_every`` (traced): the
+    solver saves the run itself, ``save_fn`` of the start and of every ``save_every``-th step
+    end into the first rows of a buffer of ``save_rows`` rows in its state (``"rows"``). A
+    fixed-step scheme's saved states are step ends, so this gives the rows diffrax's save loop
+    would (its interpolation is exact at step ends) from one call site of ``save_fn`` in the
+    step, with neither diffrax's per-step save loop nor its copy of the save function for
+    :math:`t_0 = t_1`, which a run with :math:`t_1 > t_0` never takes but compiles.
     """
 
     dt: jax.Array
@@ -74,6 +82,9 @@ class DiscreteGradientSolver(diffrax.AbstractSolver):
     max_newton: jax.Array
     linear: dg._Linear = eqx.field(static=True)
     enforce: bool = eqx.field(static=True, default=True)
+    save_fn: Any = eqx.field(static=True, default=None)
+    save_rows: int = eqx.field(static=True, default=0)
+    save_every: Any = None
 
     term_structure: ClassVar = diffrax.AbstractTerm
     interpolation_cls: ClassVar = StepEndInterpolation
@@ -89,6 +100,11 @@ class DiscreteGradientSolver(diffrax.AbstractSolver):
             st.update(increments=tuple(jnp.zeros_like(y0)
                                        for _ in range(self.linear.extrapolate)),
                       equal=jnp.asarray(0))
+        if self.save_fn is not None:
+            shape = jax.eval_shape(self.save_fn, y0, args)
+            st.update(rows=jax.tree_util.tree_map(
+                lambda s: jnp.zeros((self.save_rows,) + s.shape, s.dtype), shape),
+                row=jnp.asarray(0))
         return st
 
     def step(self, terms: Any, t0: Any, t1: Any, y0: jax.Array, args: Any, solver_state: dict,
@@ -135,11 +151,34 @@ class DiscreteGradientSolver(diffrax.AbstractSolver):
         )
         # a failed step keeps the last good state
         y1 = jnp.where(new_fail, y0, z1)
+        if self.save_fn is not None:
+            st.update(self._saved(solver_state, y0, y1, ~new_fail, st["step"], args))
         if extrapolate:
             ds = solver_state["increments"]
             st.update(increments=(y1 - y0,) + ds[:-1],
                       equal=jnp.where(near & ~new_fail, equal + 1, 0))
         return y1, None, {"y0": y0, "y1": y1}, st, result
+
+    def _saved(self, solver_state: dict, y0: jax.Array, y1: jax.Array, ok: Any, steps: Any,
+               args: Any) -> dict:
+        """The rows after one step: the start's row on the first step, then the new state's
+        when this successful step is the ``save_every``-th since the last saved one (one
+        loop of at most two rows, one call site of ``save_fn``)."""
+        row = solver_state["row"]
+        first = row == 0
+        due = ok & (steps % self.save_every == 0)
+        count = first.astype(row.dtype) + due.astype(row.dtype)
+
+        def body(i: Any, carry: tuple) -> tuple:
+            rows, r = carry
+            y = jnp.where((i == 0) & first, y0, y1)
+            vals = self.save_fn(y, args)
+            rows = jax.tree_util.tree_map(
+                lambda buf, v: jax.lax.dynamic_update_index_in_dim(buf, v, r, 0), rows, vals)
+            return rows, r + 1
+
+        rows, row = jax.lax.fori_loop(0, count, body, (solver_state["rows"], row))
+        return {"rows": rows, "row": row}
 
     def func(self, terms: Any, t0: Any, y0: jax.Array, args: Any) -> Any:
         return terms.vf(t0, y0, args)
