@@ -13,22 +13,29 @@ import tempfile
 # the same semantics: the tests use it (their subprocesses inherit it). The benchmarks and the
 # library never set it. METRIPLECTIC_TEST_DEFAULT_XLA=1 runs the suite with XLA's defaults.
 #
-# METRIPLECTIC_TEST_XLA_O0=1 adds LLVM's optimisation level 0: the Landau discrete-gradient step
-# (bkw2d, n = 10) then compiles in 0.4 of the processor time (20 s against 52 s) and runs 3 times
-# slower (30 steps: 1.6 s against 0.5 s); tests/test_landau.py passes with it. It is not the
-# default: its results differ at round-off (another vectorisation of the same sums), which moves
-# tolerance-sized numbers of the docs tables past their printed digits (tests/test_docs_tables.py
-# fails with it: conduction-two-bodies' dopri8 row computes 1.5e-12 and 4.5e-11 against the
-# printed 1.6e-12 and 4.4e-11; friction-pendulum and gas-containers fail too).
+# On top of it, the tests compile with JAX's "disable most optimizations" option (LLVM's
+# optimisation level 0 and no expensive LLVM passes, for each compilation; the environment
+# variable is inherited by the commands the tests run as subprocesses): the Landau
+# discrete-gradient step (bkw2d, n = 10) compiles in 0.4 of the processor time (20 s against
+# 52 s) and runs 3 times slower, which is a gain for a suite that runs each program briefly.
+# Its results differ from the optimised programs' at round-off (another vectorisation of the
+# same sums), so a test that recomputes numbers printed in docs/ to their last digit
+# (round-off-sized residuals and tolerance-sized errors among them) is marked
+# ``@pytest.mark.optimized``: it compiles with the optimisations, as docs/tables.py does
+# (the fixture ``_optimized_compiles`` below). METRIPLECTIC_TEST_OPTIMIZED=1 compiles the whole
+# suite optimised (only the code generator chosen above), METRIPLECTIC_TEST_DEFAULT_XLA=1 with
+# XLA's defaults throughout.
 TEST_XLA_FLAGS = {"xla_cpu_use_fusion_emitters": "false"}
-if os.environ.get("METRIPLECTIC_TEST_XLA_O0"):
-    TEST_XLA_FLAGS["xla_backend_optimization_level"] = "0"
+#: JAX's option (environment variable) for the tests' cheaper compilations.
+UNOPTIMIZED = "JAX_DISABLE_MOST_OPTIMIZATIONS"
 if not os.environ.get("METRIPLECTIC_TEST_DEFAULT_XLA"):
     _flags = os.environ.get("XLA_FLAGS", "")
     for _name, _value in TEST_XLA_FLAGS.items():
         if _name not in _flags:
             _flags = f"{_flags} --{_name}={_value}".strip()
     os.environ["XLA_FLAGS"] = _flags
+    if not os.environ.get("METRIPLECTIC_TEST_OPTIMIZED"):
+        os.environ.setdefault(UNOPTIMIZED, "1")
 
 import jax  # noqa: E402  (after XLA_FLAGS)
 import jax.monitoring  # noqa: E402
@@ -165,6 +172,42 @@ def _release_compiled_programs():
 
     jax.clear_caches()
     gc.collect()
+
+
+#: Whether this session compiles unoptimised (``UNOPTIMIZED`` above), and what a test marked
+#: ``optimized`` switched: the variables and the library's table of compiled programs.
+_SESSION_UNOPTIMIZED = bool(jax.config.read("jax_disable_most_optimizations"))
+_switched: dict = {}
+
+
+@pytest.fixture(autouse=True)
+def _optimized_compiles(request, tmp_path_factory):
+    """A test marked ``optimized`` compiles with XLA's optimisations, as the docs' numbers were
+    computed: none of the programs compiled before it (unoptimised) is reused, from JAX's
+    caches or from the library's compiled-program cache (an empty one of its own), and its
+    subprocesses inherit the setting. The next unmarked test switches back (the optimised
+    programs left in JAX's caches give the same results to the tests' tolerances)."""
+    from metriplectic import _cache
+
+    wanted = _SESSION_UNOPTIMIZED and request.node.get_closest_marker("optimized") is not None
+    if wanted and not _switched:
+        _switched.update(env={k: os.environ.get(k) for k in (UNOPTIMIZED, _cache.ENV_DIR)},
+                         memory=_cache._memory)
+        os.environ[UNOPTIMIZED] = "0"
+        os.environ[_cache.ENV_DIR] = str(tmp_path_factory.mktemp("optimized-programs"))
+        _cache._memory = {}
+        jax.clear_caches()
+        jax.config.update("jax_disable_most_optimizations", False)
+    elif not wanted and _switched:
+        for key, value in _switched["env"].items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+        _cache._memory = _switched["memory"]
+        _switched.clear()
+        jax.config.update("jax_disable_most_optimizations", True)
+    yield
 
 
 @pytest.fixture

@@ -344,6 +344,7 @@ def test_cli_damper_is_matched_to_the_servo_peak(capsys):
     assert data["energy_drift"] < 0 and abs(m["servo_energy_drift"]) < 1e-10
 
 
+@pytest.mark.optimized
 def test_docs_control_tables_rows_are_this_computation():
     """Rows of docs/control.md's torque-limit and inertia-error tables, recomputed (the whole
     tables take a minute: ``python docs/tables.py control-torque-limit control-inertia-error``).
@@ -370,6 +371,7 @@ def test_docs_control_tables_rows_are_this_computation():
     assert stale != lines and tables.compare(stale, fresh)
 
 
+@pytest.mark.optimized
 def test_docs_control_hold_noise_damper_rate_tables_rows_are_this_computation():
     """Rows of docs/control.md's hold, hold-limit, noise, damper and linear-rate tables,
     recomputed (the whole tables take about 80 s: ``python docs/tables.py control-hold

@@ -12,6 +12,9 @@ from pathlib import Path
 import pytest
 from conftest import docs_tables
 
+# the tables were computed optimised, as a user runs docs/tables.py (tests/conftest.py)
+pytestmark = pytest.mark.optimized
+
 ROOT = Path(__file__).resolve().parents[1]
 tables = docs_tables()
 
@@ -27,6 +30,20 @@ def _marked() -> list[tuple[str, Path, list[str]]]:
 
 
 MARKED = _marked()
+
+
+def test_this_module_compiles_optimised_and_its_subprocesses_too():
+    """The mark's fixture (tests/conftest.py): these recomputations compile with XLA's
+    optimisations, like docs/tables.py; the rest of the suite compiles without them."""
+    import os
+
+    import jax
+    from conftest import _SESSION_UNOPTIMIZED, UNOPTIMIZED
+
+    if not _SESSION_UNOPTIMIZED:
+        pytest.skip("the session compiles optimised throughout")
+    assert not jax.config.read("jax_disable_most_optimizations")
+    assert os.environ[UNOPTIMIZED] == "0"
 
 
 def test_every_generator_has_its_table_and_every_mark_a_generator():

@@ -280,6 +280,7 @@ def test_gimbal_lock_near_miss_threshold():
             assert float(np.max(np.abs(traj.extras["L"] - np.array(L0)))) < 1e-9
 
 
+@pytest.mark.optimized
 def test_docs_euler_tables_rows_are_this_computation():
     """docs/euler-angles.md's energy table of the printed eq. (20) and its near-miss table,
     recomputed by docs/tables.py (its derived-system runs share one compiled program); the

@@ -498,6 +498,7 @@ def test_landau_system_negative_control_broken_metric():
     assert not rows["H null for G"].passed
 
 
+@pytest.mark.optimized
 @pytest.mark.slow
 def test_docs_bkw2d_table_row_is_this_computation():
     """docs/landau.md's bkw2d table (``python docs/tables.py landau-bkw2d``, 500 steps at

@@ -271,9 +271,11 @@ def _algebra(broken: str) -> str:
     return "se3" if broken == "Jacobi" else "so3"  # so(3) is Jacobi whatever is perturbed
 
 
+@pytest.mark.optimized
 def test_docs_table_is_this_computation():
     """docs/checks.md's table "checks-probe" is the residual table of the reports above."""
     tables = docs_tables()
+    large_report.cache_clear()  # recomputed optimised (the mark), as the page's table was
     problems = tables.check("checks-probe", residual_table().splitlines())
     assert not problems, "\n".join(problems)
     # the comparison bites: one residual of the page's table changed is caught

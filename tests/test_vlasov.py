@@ -191,6 +191,7 @@ def test_collisionless_landau_damping(collisionless):
     assert np.max(np.abs(P[:, 0] - P[0, 0])) < 100 * EPS * scale  # x-momentum: round-off
 
 
+@pytest.mark.optimized
 @pytest.mark.slow
 def test_docs_damping_table_row_is_this_computation():
     """The C = 0.1, N = 4e4, M = 16 row of docs/vlasov.md's damping table (the cheapest run,
