@@ -271,9 +271,13 @@ def _algebra(broken: str) -> str:
     return "se3" if broken == "Jacobi" else "so3"  # so(3) is Jacobi whatever is perturbed
 
 
+@pytest.mark.slow  # every large-n report again, compiled optimised: 90 s of processor time
 @pytest.mark.optimized
 def test_docs_table_is_this_computation():
-    """docs/checks.md's table "checks-probe" is the residual table of the reports above."""
+    """docs/checks.md's table "checks-probe" is the residual table of the reports above.
+
+    A long rerun of a documented table, so marked slow (``pytest -m slow``); ``python
+    docs/tables.py checks-probe`` prints the same table."""
     tables = docs_tables()
     large_report.cache_clear()  # recomputed optimised (the mark), as the page's table was
     problems = tables.check("checks-probe", residual_table().splitlines())
