@@ -10,8 +10,13 @@ engine step right after it; the medians are printed, and each ratio is the media
 of the ratios formed within one round::
 
     .venv/bin/python benchmarks/bench_fluid.py [--grid 256] [--steps 4 12] [--repeats 3]
-        [--sizes 512 1024] [--mhd]
+        [--scale-grid 512] [--sizes 512 1024] [--mhd]
     .venv/bin/python benchmarks/bench_fluid.py --fft [--grid 256]
+
+The 512^2 step against the 256^2 one is timed the same way, in this process: each round
+also times both methods at ``--scale-grid`` (default 512), and the ratio to the 256^2 step is
+formed within the round. The child processes (one per ``--sizes`` grid, ``--big-steps``) give
+the peak resident memory, and their one difference of step counts each is printed beside it.
 
 The floor: an RK4 step needs 20 real 2D FFTs (4 inverse and 1 forward per right-hand side on
 a spectral state), timed here with NumPy's FFT at 256^2; the floor fraction is that time over
@@ -230,6 +235,8 @@ def main() -> None:
     ap.add_argument("--grid", type=int, default=256)
     ap.add_argument("--steps", type=int, nargs=2, default=(4, 12))
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--scale-grid", type=int, default=512,
+                    help="the larger grid timed in every round beside --grid (0: none)")
     ap.add_argument("--sizes", type=int, nargs="*", default=(512, 1024),
                     help="grids run in a child process each, for time and peak memory")
     ap.add_argument("--big-steps", type=int, nargs=2, default=(2, 4),
@@ -264,10 +271,15 @@ def main() -> None:
     # every engine step right after it, and the ratios are formed within a repeat
     engines = [(physics, method) for physics in (("ns", "mhd") if a.mhd else ("ns",))
                for method in ("rk4", "dg")]
+    big = a.scale_grid
     for physics, method in engines:
         _engine(method, n, s1, s1, physics)  # compile
+    if big:
+        for method in ("rk4", "dg"):
+            _engine(method, big, s1, s1)
     base_w, base_c, per_w, per_c, last = [], [], {e: [] for e in engines}, \
         {e: [] for e in engines}, {}
+    scale: dict[str, list[float]] = {"rk4": [], "dg": []}
     for _ in range(a.repeats):
         w, c, _ = _per_step_times(numpy_run, s1, s2, 1)
         base_w.append(w)
@@ -278,6 +290,9 @@ def main() -> None:
             per_w[(physics, method)].append(w)
             per_c[(physics, method)].append(c)
             last[(physics, method)] = ((i2 - i1) / (s2 - s1), traj)
+            if big and physics == "ns":
+                wb, _, _ = _per_step_times(lambda s, m=method: _engine(m, big, s, s1), s1, s2, 1)
+                scale[method].append(wb / w)
     base, base_cpu = float(np.median(base_w)), float(np.median(base_c))
     floor = numpy_fft_floor(n)
     floor_cpu = numpy_fft_floor(n, clock=time.process_time)
@@ -311,6 +326,13 @@ def main() -> None:
             per_ns[method] = per
         else:
             line += f"  ratio to NS {method} {per / per_ns[method]:5.2f}"
+        print(line, flush=True)
+    if big:
+        line = f"ns  {big}^2 against {n}^2, each ratio formed within a repeat:"
+        for method in ("rk4", "dg"):
+            r = np.array(scale[method])
+            line += (f"  {method} {np.median(r):5.2f}x (range {r.min():.2f}-{r.max():.2f}, "
+                     f"ideal FFT scaling {(big / n) ** 2 * np.log(big) / np.log(n):.2f})")
         print(line, flush=True)
     print(f"load average during the run: {min(load):.1f} to {max(load):.1f}")
     rss = {}
