@@ -37,7 +37,8 @@ def chain_runs():
     out = {}
     # dense Newton is the reference of the bath runs below (and Newton-Krylov's in
     # tests/test_discrete_gradient.py); here the two matrix-free solvers against each other
-    for name, solver in (("newton-krylov", "newton-krylov"), ("picard", m.Picard(anderson=5))):
+    for name, solver in (("newton-krylov", "newton-krylov"), ("picard", m.Picard(anderson=5)),
+                         ("linearized", m.NewtonKrylov(linearize=True))):
         out[name] = m.integrate(system, z0, 1.0, method="discrete-gradient", dt=DT,
                                 solver=solver, n_save=20)
     return out
@@ -46,6 +47,18 @@ def chain_runs():
 def test_krylov_and_picard_give_one_trajectory(chain_runs):
     ref = chain_runs["newton-krylov"].z
     assert np.abs(chain_runs["picard"].z - ref).max() <= 1e-12 * np.abs(ref).max()
+
+
+def test_linearized_products_give_the_same_trajectory(chain_runs):
+    """NewtonKrylov(linearize=True): the same products (one linearisation per correction, not
+    a fresh jvp each), so the same Newton corrections to round-off and the same counts."""
+    ref, run = chain_runs["newton-krylov"], chain_runs["linearized"]
+    assert np.abs(run.z - ref.z).max() <= 64 * EPS * np.abs(ref.z).max()
+    assert run.stats["iterations"] == ref.stats["iterations"]
+    assert run.stats["krylov_iterations"] == ref.stats["krylov_iterations"]
+    H = run.energy
+    assert np.abs(H - H[0]).max() <= 1e-13 * abs(H[0])
+    assert np.diff(run.entropy).min() >= 0
 
 
 @pytest.mark.parametrize("name", ["newton-krylov", "picard"])
@@ -149,6 +162,7 @@ def test_bad_options_are_one_line_errors(kwargs, message):
     (lambda: m.Picard(preconditioner=3), "^preconditioner: expected a function"),
     (lambda: m.Newton(tol=0.0), "^tol: expected a finite relative tolerance > 0"),
     (lambda: m.NewtonKrylov(restart=0), "^restart: expected an integer >= 1"),
+    (lambda: m.NewtonKrylov(linearize=1), "^linearize: expected True or False"),
 ])
 def test_solver_objects_validate(make, message):
     with pytest.raises(ValueError, match=message):

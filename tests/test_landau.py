@@ -306,6 +306,42 @@ def test_energy_is_conserved_by_the_metric_not_only_the_projection(one_step):
         assert (rel < 1e-14) if small else (rel > 1e-3), rel
 
 
+def _count(jaxpr, primitive):
+    """Equations of ``primitive`` in a jaxpr and every sub-jaxpr (loop bodies, branches)."""
+    n = 0
+    for eqn in jaxpr.eqns:
+        n += eqn.primitive.name == primitive
+        for param in eqn.params.values():
+            for sub in param if isinstance(param, (list, tuple)) else [param]:
+                inner = getattr(sub, "jaxpr", sub)
+                if hasattr(inner, "eqns"):
+                    n += _count(inner, primitive)
+    return n
+
+
+def test_newton_krylov_step_holds_the_entropy_a_few_times():
+    """What the Landau step compiles: the blob density takes d exponentials per evaluation,
+    and the step's program holds the density at three call sites only (the predictor's
+    gradient, the residual's two values and its three gradients, each from one loop body; the
+    products reuse the residual's linearisation); fresh jvp products (the negative control)
+    add the residual's copy inside GMRES."""
+    from metriplectic.integrators import dg_scheme as dg
+
+    system, v0 = landau_system("bkw2d", 6)
+    d = v0.shape[1]
+    z0 = jnp.asarray(v0).ravel()
+
+    def exps(linear):
+        def step(z):
+            return dg._newton_step(system, z, 0.01, dg.DEFAULT_NEWTON_TOL, 20, True, linear)
+        return _count(jax.make_jaxpr(step)(z0).jaxpr, "exp")
+
+    cfg = solver()
+    assert cfg.linearize
+    assert exps(dg._Linear("gmres", dense_size=False, linearize=True)) == 3 * d
+    assert exps(dg._Linear("gmres", dense_size=False)) > 3 * d
+
+
 def test_explicit_conserves_momentum_not_energy():
     r = simulate(setup("bkw2d", 10), "euler", 0.02, 0.2, 2)
     pscale = float(r.problem.w @ np.linalg.norm(r.v[0], axis=1))

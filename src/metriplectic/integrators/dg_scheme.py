@@ -94,8 +94,16 @@ def _normalised(v: jax.Array) -> tuple[jax.Array, jax.Array]:
     return vn, jnp.dot(vn, vn)
 
 
+def _each(fn: Any, *points: jax.Array) -> tuple[jax.Array, ...]:
+    """``fn`` at each of ``points`` (arrays of one shape) from one call site, a
+    :func:`jax.lax.scan` over them: a traced function compiled once, not once per point (an
+    entropy on a grid and its derivatives are most of a Newton-Krylov step's program)."""
+    _, out = jax.lax.scan(lambda carry, z: (carry, fn(z)), None, jnp.stack(points))
+    return tuple(out[i] for i in range(len(points)))
+
+
 def _discrete_gradient(fn: Any, grad_fn: Any, z0: jax.Array, z1: jax.Array,
-                       weight: jax.Array | None = None) -> jax.Array:
+                       weight: jax.Array | None = None, one_copy: bool = False) -> jax.Array:
     r"""Gonzalez's midpoint discrete gradient :math:`\bar\nabla f(z_0, z_1)`.
 
     :math:`\bar\nabla f = \nabla f(z_m) + (\nu/|\delta z|^2)\,\delta z`, where the numerator
@@ -106,17 +114,28 @@ def _discrete_gradient(fn: Any, grad_fn: Any, z0: jax.Array, z1: jax.Array,
     :math:`(\nu/\max_i|\delta z_i|)\,\hat d/|\hat d|^2`, so that no square of a small number
     (which would underflow in the Jacobian) is formed; it is 0 when
     :math:`\max_i|\delta z_i| \le` :data:`_FLOOR`, where it is :math:`O(|\delta z|^2)`.
+
+    ``one_copy``: the two values and the three gradients are evaluated by :func:`_each`, the
+    same numbers from a program that holds ``fn`` and ``grad_fn`` once each (the matrix-free
+    Newton-Krylov step, whose Jacobian-vector product differentiates all five).
     """
     dz = z1 - z0
     zm = 0.5 * (z0 + z1)
-    g = grad_fn(zm)
-    f0 = fn(z0)
-    f1 = fn(z1)
+    if one_copy:
+        # one call site each of f and of its gradient, looped over their points: the same
+        # arithmetic per point, compiled once instead of two and three times
+        g, g_plus, g_minus = _each(grad_fn, zm, zm + _GL_NODE * dz, zm - _GL_NODE * dz)
+        f0, f1 = _each(fn, z0, z1)
+    else:
+        g = grad_fn(zm)
+        g_plus, g_minus = grad_fn(zm + _GL_NODE * dz), grad_fn(zm - _GL_NODE * dz)
+        f0 = fn(z0)
+        f1 = fn(z1)
     gdz = g * dz
     nu_values = (f1 - f0) - jnp.sum(gdz)
     # nu_Q = sum_i w_i [grad f(zm + tau_i dz) - grad f(zm)] . dz, Gauss-Legendre on [-1/2, 1/2]
     # (nodes 0, +-a with a = sqrt(3/5)/2, weights 8/18, 5/18, 5/18; the centre term vanishes)
-    second_difference = (grad_fn(zm + _GL_NODE * dz) - g) + (grad_fn(zm - _GL_NODE * dz) - g)
+    second_difference = (g_plus - g) + (g_minus - g)
     nu_quad = _GL_WEIGHT * jnp.dot(second_difference, dz)
     noise = _SIGNIFICANCE * _EPS * (jnp.abs(f0) + jnp.abs(f1) + jnp.sum(jnp.abs(gdz)))
     use_quad = jnp.abs(nu_values - nu_quad) <= noise
@@ -215,10 +234,11 @@ def _discrete_field_and_size(
     enforce: bool = True,
     dense_size: bool = False,
     part: str = "full",
+    one_copy: bool = False,
 ) -> tuple[jax.Array, jax.Array]:
     r""":math:`\Phi` and the size of its terms (:func:`_discrete_field_terms` without the
     discrete gradients)."""
-    return _discrete_field_terms(system, z0, z1, enforce, dense_size, part)[:2]
+    return _discrete_field_terms(system, z0, z1, enforce, dense_size, part, one_copy)[:2]
 
 
 def _discrete_field_terms(
@@ -228,6 +248,7 @@ def _discrete_field_terms(
     enforce: bool = True,
     dense_size: bool = False,
     part: str = "full",
+    one_copy: bool = False,
 ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
     r""":math:`(\Phi, \text{size}, \bar h, \bar s)`: :math:`\Phi` and the size its terms would
     have without cancellation, and the discrete gradients it was built from.
@@ -248,9 +269,12 @@ def _discrete_field_terms(
     :math:`\max_i (|J||\bar h| + |\zeta||G||\bar s|)_i`; matrix-free,
     :math:`\max_i|J\bar h|_i + |\zeta|\max_i|G P\bar s|_i`, which is smaller where the
     products cancel (the Newton stagnation test then covers the difference).
+
+    ``one_copy``: the entropy's discrete gradient from one call site of S and of its gradient
+    (:func:`_discrete_gradient`), the same numbers.
     """
     h = _energy_gradient(system, z0, z1)
-    s = _discrete_gradient(system.S, system.grad_S, z0, z1, _pairing(system))
+    s = _discrete_gradient(system.S, system.grad_S, z0, z1, _pairing(system), one_copy)
     zm = 0.5 * (z0 + z1)
     zeta = system.zeta
     # a metric G(z, h) evaluated at the discrete gradient is degenerate by construction:
@@ -369,6 +393,7 @@ class _Linear(NamedTuple):
     patience: int | None = None  # Picard: fail after this many sweeps without a new best |R|
     hamiltonian_flow: Any = None  # split: (system, z, dt) -> z' or (z', _StepInfo)
     metric_flow: Any = None  # split: the same for the metric sub-step
+    linearize: bool = False  # Newton-Krylov: products of jax.linearize, not fresh jax.jvp
 
 
 def _forcing(k: jax.Array, rnorm: jax.Array, rnorm_prev: jax.Array, eta_prev: jax.Array,
@@ -413,13 +438,17 @@ def _newton_step(
 
     linear = _Linear("lu", dense_size=system.has_dense) if linear is None else linear
 
+    # matrix-free: S and its gradient once each in the program (see _discrete_gradient)
+    one_copy = linear.kind == "gmres"
+
     def residual(z1: jax.Array) -> tuple[jax.Array, tuple[jax.Array, jax.Array]]:
         phi, size = _discrete_field_and_size(system, z0, z1, enforce, linear.dense_size, part)
         r = z1 - z0 - dt * phi
         return r, (r, size)
 
     def residual_only(z1: jax.Array) -> tuple[jax.Array, jax.Array]:
-        phi, size = _discrete_field_and_size(system, z0, z1, enforce, linear.dense_size, part)
+        phi, size = _discrete_field_and_size(system, z0, z1, enforce, linear.dense_size, part,
+                                             one_copy)
         return z1 - z0 - dt * phi, size
 
     jac_and_residual = jax.jacfwd(residual, has_aux=True)
@@ -431,15 +460,21 @@ def _newton_step(
         scale = jnp.maximum(jnp.maximum(z0_scale, jnp.max(jnp.abs(z1))), _TINY)
         return jnp.maximum(scale, jnp.abs(dt) * size)
 
-    def correction(k: jax.Array, z1: jax.Array, eta_prev: jax.Array, rnorm_prev: jax.Array
-                   ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array, jax.Array]:
-        """(delta, size, eta, |R|, Krylov steps) at the iterate z1."""
+    def correction(k: jax.Array, z1: jax.Array, eta_prev: jax.Array, rnorm_prev: jax.Array,
+                   go: Any = True) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array, jax.Array]:
+        """(delta, size, eta, |R|, Krylov steps) at the iterate z1 (GMRES only where ``go``:
+        otherwise the residual alone is evaluated)."""
         if linear.kind == "lu":
             jac, (r, size) = jac_and_residual(z1)
             sol = lx.linear_solve(lx.MatrixLinearOperator(jac), r, lx.LU(), throw=False)
             zero = jnp.asarray(0)
             return sol.value, size, eta_prev, jnp.max(jnp.abs(r)), zero
-        r, size = residual_only(z1)
+        if linear.linearize:
+            # the residual and its linearisation in one pass: the products below reuse its
+            # stored intermediates instead of re-evaluating the residual in each of them
+            (r, size), lin = jax.linearize(residual_only, z1)
+        else:
+            r, size = residual_only(z1)
         rnorm = jnp.max(jnp.abs(r))
         floor = jnp.maximum(
             _ETA_MIN,
@@ -453,10 +488,14 @@ def _newton_step(
         w = 1.0 / (eta * eta)
 
         def jvp(x: jax.Array) -> jax.Array:
-            # a fresh forward-mode product each time, not jax.linearize: XLA fuses the
-            # elementwise tangent into a few passes over memory, while a linearisation stores
-            # dozens of O(n) residuals that every product must read back (at n = 1e5 that
-            # traffic, not the arithmetic, set the cost: 4x slower per product)
+            # by default a fresh forward-mode product each time, not jax.linearize: XLA fuses
+            # the elementwise tangent into a few passes over memory, while a linearisation
+            # stores dozens of O(n) residuals that every product must read back (at n = 1e5
+            # that traffic, not the arithmetic, set the cost: 4x slower per product); with
+            # ``linear.linearize`` (a small state with an expensive residual) the program holds
+            # the residual once, not once more inside the product
+            if linear.linearize:
+                return lin(w * x)[0]
             return jax.jvp(lambda z: residual_only(z)[0], (z1,), (w * x,))[1]
 
         operator = lx.FunctionLinearOperator(jvp, jax.eval_shape(lambda: z1))
@@ -474,16 +513,17 @@ def _newton_step(
         def exact(r: jax.Array) -> tuple[jax.Array, jax.Array]:
             return jnp.zeros_like(r), jnp.asarray(0)
 
-        delta, steps = jax.lax.cond(rnorm > 0, krylov, exact, r)
+        delta, steps = jax.lax.cond((rnorm > 0) & go, krylov, exact, r)
         return delta, size, eta, rnorm, steps
 
     def cond(carry: tuple) -> jax.Array:
         k, _, _, _, status, _, _, _ = carry
         return (status == _RUNNING) & (k < max_newton)
 
-    def body(carry: tuple) -> tuple:
-        k, z1, _, prev, _, eta_prev, rnorm_prev, kry = carry
-        delta, size, eta, rnorm, steps = correction(k, z1, eta_prev, rnorm_prev)
+    def update(k: jax.Array, z1: jax.Array, prev: jax.Array, eta_prev: jax.Array,
+               rnorm_prev: jax.Array, kry: jax.Array, delta: jax.Array, size: jax.Array,
+               eta: jax.Array, rnorm: jax.Array, steps: jax.Array) -> tuple:
+        """The carry after the correction ``delta`` of the iterate ``z1``."""
         z1_new = z1 - delta
         dn = jnp.max(jnp.abs(delta))
         scale = floor_scale(z1_new, size)
@@ -497,16 +537,43 @@ def _newton_step(
         )
         return k + 1, z1_new, dn, dn, status, eta, rnorm, kry + steps
 
+    def body(carry: tuple) -> tuple:
+        k, z1, _, prev, _, eta_prev, rnorm_prev, kry = carry
+        delta, size, eta, rnorm, steps = correction(k, z1, eta_prev, rnorm_prev)
+        return update(k, z1, prev, eta_prev, rnorm_prev, kry, delta, size, eta, rnorm, steps)
+
     predictor = {"full": system.vector_field, "hamiltonian": system.hamiltonian_field,
                  "metric": system.dissipative_field}[part]
     guess = z0 + dt * predictor(z0)
     inf = jnp.asarray(jnp.inf)
     init = (jnp.asarray(0), guess, inf, inf, jnp.asarray(0), jnp.asarray(_ETA_MAX), inf,
             jnp.asarray(0))
-    k, z1, dn, _, status, _, _, kry = jax.lax.while_loop(cond, body, init)
-    r, _ = residual_only(z1)
+    if linear.kind == "lu":
+        k, z1, dn, _, status, _, _, kry = jax.lax.while_loop(cond, body, init)
+        residual = jnp.max(jnp.abs(residual_only(z1)[0]))
+    else:
+        # Newton-Krylov: the residual of the accepted iterate comes from the loop's own call
+        # of the residual (one more pass, which only measures it), so the compiled program
+        # holds the residual once beside its Jacobian-vector product, not a second copy after
+        # the loop (the same numbers: the same function of the same iterate)
+        def krylov_cond(carry: tuple) -> jax.Array:
+            return ~carry[-1]
+
+        def krylov_body(carry: tuple) -> tuple:
+            state, _, _ = carry
+            k, z1, _, prev, status, eta_prev, rnorm_prev, kry = state
+            stop = (status != _RUNNING) | (k >= max_newton)
+            delta, size, eta, rnorm, steps = correction(k, z1, eta_prev, rnorm_prev, ~stop)
+            new = update(k, z1, prev, eta_prev, rnorm_prev, kry, delta, size, eta, rnorm,
+                         steps)
+            state = jax.tree_util.tree_map(lambda a, b: jnp.where(stop, a, b), state, new)
+            return state, rnorm, stop
+
+        state, residual, _ = jax.lax.while_loop(krylov_cond, krylov_body,
+                                                (init, inf, jnp.asarray(False)))
+        k, z1, dn, _, status, _, _, kry = state
     info = _StepInfo(
-        iterations=k, status=status, residual=jnp.max(jnp.abs(r)), correction=dn, krylov=kry
+        iterations=k, status=status, residual=residual, correction=dn, krylov=kry
     )
     return z1, info
 

@@ -578,7 +578,7 @@ class _Config(NamedTuple):
                            least_squares=solver.least_squares, patience=solver.patience)
         if isinstance(solver, NewtonKrylov):
             return _Linear("gmres", restart=solver.restart, max_cycles=solver.max_cycles,
-                           dense_size=False, split=self.split)
+                           dense_size=False, split=self.split, linearize=solver.linearize)
         if isinstance(solver, Newton):
             return _Linear("lu", restart=self.restart, max_cycles=DEFAULT_MAX_CYCLES,
                            dense_size=system.has_dense, split=self.split)

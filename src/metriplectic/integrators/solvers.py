@@ -84,13 +84,20 @@ class NewtonKrylov:
     r"""Jacobian-free Newton-Krylov: GMRES on Jacobian-vector products (memory :math:`O(n)`).
 
     ``tol``, ``max_iter``: as :class:`Newton`; ``restart``: GMRES restart length (Krylov
-    vectors kept); ``max_cycles``: restart cycles per Newton correction.
+    vectors kept); ``max_cycles``: restart cycles per Newton correction. ``linearize``: the
+    products from one :func:`jax.linearize` of the residual per correction (its intermediates
+    stored, read back by every product) instead of a fresh :func:`jax.jvp` each: the same
+    products to round-off and a smaller program to compile (the residual is held once), for a
+    small state whose residual is expensive (an entropy on a grid, a pair sum); the default
+    ``False`` suits large states, where reading the stored intermediates back costs more than
+    recomputing them.
     """
 
     tol: float | None = None
     max_iter: int = 30
     restart: int = 10
     max_cycles: int = 20
+    linearize: bool = False
 
     name = "newton-krylov"
 
@@ -99,6 +106,8 @@ class NewtonKrylov:
         _count("max_iter", self.max_iter, 1)
         _count("restart", self.restart, 1)
         _count("max_cycles", self.max_cycles, 1)
+        if not isinstance(self.linearize, bool):
+            raise ValueError(f"linearize: expected True or False; got {self.linearize!r}")
 
 
 @dataclasses.dataclass(frozen=True)

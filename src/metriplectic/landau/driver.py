@@ -56,10 +56,16 @@ def solver() -> Any:
     forcing term; Newton stops when :math:`\max_i|\delta_i| \le 8\epsilon\max|v|` (or the
     corrections stagnate at that rounding level), two to three corrections per step at
     :math:`\Delta t = 0.01`.
+
+    The products come from one :func:`jax.linearize` of the residual per correction
+    (``linearize=True``): a few hundred particles make a small state with an expensive
+    residual (the entropy on the grid and its derivatives at three points, the metric's pair
+    sum), which the compiled program then holds once instead of once more inside the product;
+    the states agree with fresh :func:`jax.jvp` products to round-off.
     """
     from ..integrators.solvers import NewtonKrylov
 
-    return NewtonKrylov()
+    return NewtonKrylov(linearize=True)
 
 
 @dataclass
@@ -176,7 +182,8 @@ def _stats(engine: dict[str, Any], obs: dict[str, np.ndarray]) -> dict[str, Any]
 
 def observables(p: LandauProblem, ts: np.ndarray, vs: np.ndarray) -> dict[str, np.ndarray]:
     """Invariants, entropies, moments and exact-solution errors at every saved state."""
-    S, flogf = p.compiled("S"), p.compiled("f_log_f")
+    # one compiled program per set-up for the grid quantities (not op-by-op density work)
+    diagnostics = p.compiled("diagnostics")
     c = p.case
     pts = p.grid.points()
     o: dict[str, list] = {k: [] for k in ("mass", "momentum", "energy", "entropy", "f_log_f",
@@ -193,11 +200,12 @@ def observables(p: LandauProblem, ts: np.ndarray, vs: np.ndarray) -> dict[str, n
         o["mass"].append(m)
         o["momentum"].append(mom)
         o["energy"].append(0.5 * float(p.w @ r2))
-        o["entropy"].append(float(S(jnp.asarray(v))))
-        o["f_log_f"].append(float(flogf(jnp.asarray(v))))
+        S, flogf, density = diagnostics(jnp.asarray(v))
+        o["entropy"].append(float(S))
+        o["f_log_f"].append(float(flogf))
         o["fourth_moment"].append(float(p.w @ (r2 * r2)))
         o["covariance"].append((p.w[:, None] * dv).T @ dv / m)
-        ft = p.density(v).ravel()
+        ft = np.asarray(density).ravel()
         if c.exact is not None:
             fe = c.exact(float(t), pts)
             ex["l2_error"].append(math.sqrt(np.sum((ft - fe) ** 2) / np.sum(fe ** 2)))

@@ -101,11 +101,18 @@ class LandauProblem:
         return self.apply_G(v, jax.grad(self.S)(v))
 
     def compiled(self, name: str) -> Any:
-        """A compiled observable (``"S"``, ``"f_log_f"``, ``"field"``), once per key."""
+        """A compiled observable (``"S"``, ``"f_log_f"``, ``"field"``), once per key, or
+        ``"diagnostics"``: ``v -> (S, f_log_f, density)``, the three per saved state in one
+        program (one compilation; S and f_log_f the same numbers as their own programs)."""
         k = (*self.key, name)
         if k not in _COMPILED:
             w = jnp.asarray(self.w)
-            fn = {"S": self.S, "field": self.field,
+
+            def diagnostics(v: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+                return (self.S(v), f_log_f(v, w, self.grid, self.eps),
+                        blob_density(v, w, self.grid, self.eps))
+
+            fn = {"S": self.S, "field": self.field, "diagnostics": diagnostics,
                   "f_log_f": lambda v: f_log_f(v, w, self.grid, self.eps)}[name]
             _COMPILED[k] = jax.jit(fn)
         return _COMPILED[k]
