@@ -161,21 +161,47 @@ def entropy_cells(v, w, cell, cells: int, dx: float, mesh: VelocityMesh | Extrap
         a, b = mesh.weights
         return (a * entropy_cells(v, w, cell, cells, dx, mesh.fine)
                 + b * entropy_cells(v, w, cell, cells, dx, mesh.coarse))
+    f = _deposit(v, w, cell, cells, mesh)[0] / (dx * mesh.h**2)
+    return -dx * mesh.h**2 * jnp.sum(_xlogx(f).reshape(cells, -1), axis=1)
+
+
+#: one particle's 3 x 3 block of mesh nodes, ``(cell, m_x - 1, m_y - 1)`` its corner: the
+#: deposit is one windowed scatter and the nodal values one windowed gather (nine scatters of
+#: single nodes cost 1.3 times as much, nine gathers twice as much: XLA's CPU scatter and
+#: gather pay per index, not per element)
+_DEPOSIT = jax.lax.ScatterDimensionNumbers(update_window_dims=(1, 2), inserted_window_dims=(0,),
+                                           scatter_dims_to_operand_dims=(0, 1, 2))
+_GATHER = jax.lax.GatherDimensionNumbers(offset_dims=(1, 2, 3), collapsed_slice_dims=(0,),
+                                         start_index_map=(0, 1, 2))
+
+
+def _spline_offsets(v, mesh: VelocityMesh):
+    """Nearest node ``m`` (int, ``(N, 2)``) and the offset ``y = t - m`` of ``t = (v - lo)/h``."""
     t = (v - mesh.lo) / mesh.h
     mn = jnp.round(t)
-    y = t - mn
-    mn = mn.astype(jnp.int32)
-    bx = (0.5 * (0.5 - y[:, 0]) ** 2, 0.75 - y[:, 0] ** 2, 0.5 * (0.5 + y[:, 0]) ** 2)
-    by = (0.5 * (0.5 - y[:, 1]) ** 2, 0.75 - y[:, 1] ** 2, 0.5 * (0.5 + y[:, 1]) ** 2)
+    return mn.astype(jnp.int32), t - mn
+
+
+def _b2(y):
+    """The quadratic B-spline's weights at the offsets -1, 0, 1, shape ``y.shape + (3,)``."""
+    return jnp.stack([0.5 * (0.5 - y) ** 2, 0.75 - y**2, 0.5 * (0.5 + y) ** 2], axis=-1)
+
+
+def _corner(cell, mn):
+    return jnp.stack([cell, mn[:, 0] - 1, mn[:, 1] - 1], axis=1)
+
+
+def _deposit(v, w, cell, cells: int, mesh: VelocityMesh):
+    r"""The cells' weights on the mesh nodes, :math:`\sum_{i\in c} w_i\psi_n(v_i)`, shape
+    ``(cells, nodes, nodes)``, with the particles' corners and offsets. A particle's block lies
+    inside the mesh while :math:`|v| \le` ``mesh.inner`` (the run stops otherwise); outside,
+    its block is moved inside (``mode="clip"``)."""
+    mn, y = _spline_offsets(v, mesh)
+    wts = w[:, None, None] * _b2(y[:, 0])[:, :, None] * _b2(y[:, 1])[:, None, :]
     nv = mesh.nodes
-    f = jnp.zeros(cells * nv * nv, dtype=v.dtype)
-    base = cell * nv * nv
-    for a, ba in zip((-1, 0, 1), bx):
-        for b, bb in zip((-1, 0, 1), by):
-            idx = base + jnp.clip(mn[:, 0] + a, 0, nv - 1) * nv + jnp.clip(mn[:, 1] + b, 0, nv - 1)
-            f = f.at[idx].add(w * ba * bb)
-    f = f / (dx * mesh.h**2)
-    return -dx * mesh.h**2 * jnp.sum(_xlogx(f).reshape(cells, nv * nv), axis=1)
+    f = jax.lax.scatter_add(jnp.zeros((cells, nv, nv), v.dtype), _corner(cell, mn), wts,
+                            _DEPOSIT, mode=jax.lax.GatherScatterMode.CLIP)
+    return f, mn, y
 
 
 def entropy(v, w, cell, cells: int, dx: float, mesh: VelocityMesh | ExtrapolatedMesh):
@@ -214,42 +240,37 @@ def entropy_grad_hessian(v, w, cell, cells: int, dx: float,
         gc, hc = entropy_grad_hessian(v, w, cell, cells, dx, mesh.coarse)
         return a * gf + b * gc, a * hf + b * hc
     h = mesh.h
-    t = (v - mesh.lo) / h
-    mn = jnp.round(t)
-    y = t - mn
-    mn = mn.astype(jnp.int32)
-
-    def spline(y):  # values, first and second derivatives (in v) at offsets -1, 0, 1
-        return ((0.5 * (0.5 - y) ** 2, 0.75 - y**2, 0.5 * (0.5 + y) ** 2),
-                ((y - 0.5) / h, -2 * y / h, (0.5 + y) / h),
-                (1 / h**2, -2 / h**2, 1 / h**2))
-
-    (bx, dbx, ddbx), (by, dby, ddby) = spline(y[:, 0]), spline(y[:, 1])
-    nv = mesh.nodes
-    base = cell * nv * nv
-    idx = [[base + jnp.clip(mn[:, 0] + a, 0, nv - 1) * nv + jnp.clip(mn[:, 1] + b, 0, nv - 1)
-            for b in (-1, 0, 1)] for a in (-1, 0, 1)]
-    f = jnp.zeros(cells * nv * nv, dtype=v.dtype)
-    for a in range(3):
-        for b in range(3):
-            f = f.at[idx[a][b]].add(w * bx[a] * by[b])
+    f, mn, y = _deposit(v, w, cell, cells, mesh)
     f = f / (dx * h**2)
     pos = f > 0
     fs = jnp.where(pos, f, 1.0)
-    # log f and 1/f side by side: one gather of both per node
-    table = jnp.stack([jnp.log(fs), jnp.where(pos, 1.0 / fs, 0.0)], axis=1)
+    # log f and 1/f side by side: one windowed gather of both, (N, 3, 3, 2)
+    table = jnp.stack([jnp.log(fs), jnp.where(pos, 1.0 / fs, 0.0)], axis=-1)
+    nodes = jax.lax.gather(table, _corner(cell, mn), _GATHER, (1, 3, 3, 2),
+                           mode=jax.lax.GatherScatterMode.CLIP)
+    # values, first and second derivatives (in v) at the offsets -1, 0, 1, written out node
+    # by node (reductions over the small (3, 3) axes are slow on the CPU)
+    bx, by = _spline(y[:, 0], h), _spline(y[:, 1], h)
     gx_ = gy_ = hxx = hxy = hyy = 0.0
     self_scale = w / (dx * h**2)
     for a in range(3):
         for b in range(3):
-            lg, iv = table[idx[a][b]].T
-            gx, gy = dbx[a] * by[b], bx[a] * dby[b]
+            lg, iv = nodes[:, a, b, 0], nodes[:, a, b, 1]
+            gx, gy = bx[1][a] * by[0][b], bx[0][a] * by[1][b]
             gx_, gy_ = gx_ - lg * gx, gy_ - lg * gy
-            hxx = hxx - lg * ddbx[a] * by[b] - self_scale * iv * gx * gx
-            hxy = hxy - lg * dbx[a] * dby[b] - self_scale * iv * gx * gy
-            hyy = hyy - lg * bx[a] * ddby[b] - self_scale * iv * gy * gy
+            hxx = hxx - lg * bx[2][a] * by[0][b] - self_scale * iv * gx * gx
+            hxy = hxy - lg * bx[1][a] * by[1][b] - self_scale * iv * gx * gy
+            hyy = hyy - lg * bx[0][a] * by[2][b] - self_scale * iv * gy * gy
     return (w[:, None] * jnp.stack([gx_, gy_], axis=1),
             w[:, None] * jnp.stack([hxx, hxy, hyy], axis=1))
+
+
+def _spline(y, h):
+    """The quadratic B-spline's values, first and second derivatives (in v, spacing h) at the
+    offsets -1, 0, 1 from the nearest node, ``y`` the offset of the particle from it."""
+    return ((0.5 * (0.5 - y) ** 2, 0.75 - y**2, 0.5 * (0.5 + y) ** 2),
+            ((y - 0.5) / h, -2 * y / h, (0.5 + y) / h),
+            (1 / h**2, -2 / h**2, 1 / h**2))
 
 
 def diffusion_blocks(v, w, cell, cells: int, dx: float, C: float, u=None):
