@@ -297,3 +297,74 @@ def test_collision_solver_options_are_checked(kw, match):
     with pytest.raises(ValueError, match=match):
         Picard(**kw)
     assert col.collision_solver().least_squares == "gram"
+
+
+def _numpy_entropy_cells(v, w, cell, cells, dx, mesh):
+    """The regularised entropy of each cell by an explicit NumPy deposit, node by node."""
+    v, w, cell = np.asarray(v), np.asarray(w), np.asarray(cell)
+    t = (v - mesh.lo) / mesh.h
+    m = np.round(t).astype(int)
+    y = t - m
+    spline = lambda y: [0.5 * (0.5 - y) ** 2, 0.75 - y**2, 0.5 * (0.5 + y) ** 2]  # noqa: E731
+    bx, by = spline(y[:, 0]), spline(y[:, 1])
+    f = np.zeros((cells, mesh.nodes, mesh.nodes))
+    for a in range(3):
+        for b in range(3):
+            np.add.at(f, (cell, m[:, 0] + a - 1, m[:, 1] + b - 1), w * bx[a] * by[b])
+    f = f / (dx * mesh.h**2)
+    fl = np.where(f > 0, f * np.log(np.where(f > 0, f, 1.0)), 0.0)
+    return -dx * mesh.h**2 * fl.sum(axis=(1, 2))
+
+
+def test_windowed_deposit_is_the_node_by_node_entropy():
+    """The entropy's deposit (one windowed scatter of each particle's 3 x 3 block) equals an
+    explicit NumPy deposit node by node to round-off, for both meshes of the extrapolated
+    entropy; negative control: the block moved by one node is visibly another entropy."""
+    n, cells, dx = 900, 3, 0.7
+    _, v, _ = load_anisotropic(n, 1.0, 1.6, 0.4)
+    w = np.full(n, cells * dx / n)
+    cell = np.arange(n) % cells
+    mesh = col.entropy_mesh(float(np.max(np.abs(v))), 0.5, 0.8)
+    for m in (mesh.fine, mesh.coarse):
+        got = np.asarray(col.entropy_cells(jnp.asarray(v), jnp.asarray(w), jnp.asarray(cell),
+                                           cells, dx, m))
+        ref = _numpy_entropy_cells(v, w, cell, cells, dx, m)
+        assert np.max(np.abs(got - ref)) < 50 * EPS * np.max(np.abs(ref)), (got, ref)
+        shifted = _numpy_entropy_cells(v + [0.5 * m.h, 0.0], w, cell, cells, dx, m)
+        assert np.max(np.abs(shifted - ref)) > 1e-6 * np.max(np.abs(ref))
+
+
+def test_default_state_tolerance_keeps_energy_and_entropy_exact():
+    """At the default state tolerance (``VLASOV.collision_state_tol``, looser than round-off)
+    the collision step still conserves the energy to round-off and every cell's momentum, and
+    raises the extrapolated entropy: both depend on the residual's projections on the discrete
+    gradients, which the engine holds to 8 eps. The state is within the tolerance of the
+    tightly solved one (and not equal to it: the looser tolerance is in effect). Negative
+    control: the same iteration stopped at half its sweeps misses the energy by far more than
+    round-off."""
+    from metriplectic.kinetic_defaults import VLASOV
+
+    n, cells, dx = 1200, 3, 1.0
+    _, v, _ = load_anisotropic(n, 1.0, 1.6, 0.4)
+    v = jnp.asarray(v)
+    w = jnp.full(n, cells * dx / n)
+    cell = jnp.asarray(np.arange(n) % cells, jnp.int32)
+    mesh = col.entropy_mesh(float(jnp.max(jnp.abs(v))), 0.5, 0.8)
+
+    def step(solver):
+        return col.collision_step(v, w, cell, 0.1, 0.1, cells, dx, mesh, solver=solver)
+
+    E = lambda u: float(jnp.sum(w * jnp.sum(u * u, 1)))  # noqa: E731
+    v1, info = step(col.collision_solver())
+    tight, info_t = step(col.collision_solver(state_tol=1e-14, maxit=200))
+    assert int(info.status) == 1 and int(info_t.status) == 1
+    assert abs(E(v1) - E(v)) < 20 * EPS * E(v)
+    dP = jax.ops.segment_sum(w[:, None] * (v1 - v), cell, num_segments=cells)
+    assert float(jnp.max(jnp.abs(dP))) < 1e-14
+    S0, S1 = (float(col.entropy(u, w, cell, cells, dx, mesh)) for u in (v, v1))
+    assert S1 > S0
+    off = float(jnp.max(jnp.abs(v1 - tight)))
+    assert off < 10 * VLASOV.collision_state_tol * float(jnp.max(jnp.abs(v)))
+    assert int(info.iterations) < int(info_t.iterations)
+    early, info_e = step(col.collision_solver(maxit=int(info.iterations) // 2))
+    assert int(info_e.status) != 1 and abs(E(early) - E(v)) > 1e4 * EPS * E(v)

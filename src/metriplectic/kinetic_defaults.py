@@ -6,8 +6,10 @@ Units of the Vlasov run: plasma frequency, thermal speed, Debye length. Why each
 * ``particles = 1e5``, ``t_end = 20``: ``metriplectic vlasov landau-damping`` with no options
   reproduces the collisionless Landau root (measured 1.1 % in :math:`\gamma`, 0.09 % in
   :math:`\omega` at seed 0, 77 s of processor time; over three seeds gamma scatters by 4.5 %,
-  which the stated error says). With ``--collisions 0.1`` (``t_end_collisional = 14``: the
-  collisions raise the noise floor, the window ends near t = 12) the scheme's mode is 1.9 %
+  which the stated error says). With ``--collisions 0.1`` (``t_end_collisional = 13``: the
+  collisions raise the noise floor; the field's peaks are pi/omega = 2.4 apart, near
+  t = 2.6, 5.0, 7.4, 9.8, 12.2, 14.6, and the window ends at 12.2 at the latest, so 13 keeps
+  every peak that 14 kept and saves 10 of 140 steps) the scheme's mode is 1.9 %
   from the unsmoothed linearised Landau-operator mode; the PIC run at N = 1e5 costs about 700 s
   of processor time and was not confirmed (``docs/vlasov.md``: the seeds and the convergence
   study).
@@ -22,6 +24,10 @@ Units of the Vlasov run: plasma frequency, thermal speed, Debye length. Why each
   of its Jacobian (the entropy's self term, stiff on sparsely filled tail nodes): at N = 4e4,
   one step of the default mesh, 51 -> 33 sweeps, the same state, processor time 3.62 s ->
   3.00 s (at N = 4000 it is slower, 1.37 times: ``docs/vlasov.md``).
+* ``collision_state_tol = 1e-10``: the collision step's energy error and entropy deficit are
+  the projections of its residual on the discrete gradients and are held to 8 eps whatever
+  the state tolerance; the state itself to 1e-10 of max|v| (the particle noise is 1e-3). At
+  N = 4e4, eleven in-run steps: 17-22 sweeps against 20-28 at 1e-13, processor time 0.91.
 * ``cells``: :math:`M = 32` cells of :math:`2\pi/(kM)`; the charge deposit and the collision
   localisation change the linear rate at :math:`O((k\Delta x)^2)`, 0.2 % at ``k = 0.5``.
 * ``dt = 0.1``: :math:`\omega_p\Delta t` well inside the implicit-midpoint contraction
@@ -57,8 +63,9 @@ class VlasovDefaults:
     kernel: str = "maxwell"  #: gamma = 0 (moment form); "coulomb": gamma = -3
     dt: float = 0.1  #: time step
     t_end: float = 20.0  #: final time (the fit window ends near t = 14, at the noise floor)
-    #: final time with collisions (the noise floor comes sooner: the window ends near t = 12)
-    t_end_collisional: float = 14.0
+    #: final time with collisions (the noise floor comes sooner: the window ends at the peak
+    #: near t = 12.2 at the latest, the next one, near 14.6, lies beyond t = 14 too)
+    t_end_collisional: float = 13.0
     mesh_h: float = 0.5  #: velocity-mesh spacing of the regularised entropy
     #: the second, coarser spacing of the extrapolated entropy (0: one mesh, bias O(h^2));
     #: 0.5 / 0.8: the collisional mode 1.9 % from the unsmoothed Landau one (one mesh of 0.6: 9.6 %)
@@ -68,8 +75,9 @@ class VlasovDefaults:
     collision_refinements: int = 3  #: halvings of a collision step that does not converge
     anderson_memory: int = 6  #: Anderson acceleration of the collision fixed point
     collision_maxit: int = 80  #: Picard sweeps of one collision step (at most)
-    #: the collision step's state tolerance, relative to max|v| (H and S held to 8 eps)
-    collision_state_tol: float = 1e-13
+    #: the collision step's state tolerance, relative to max|v| (H and S held to 8 eps
+    #: whatever it is, through the residual's projections; 1e-13: 10-20 % more sweeps)
+    collision_state_tol: float = 1e-10
     collision_patience: int = 4  #: sweeps without a smaller residual before a retry
     #: the collision sweep preconditioned by the particle-diagonal Jacobian blocks
     collision_precondition: bool = True
