@@ -11,8 +11,9 @@ shared). The baseline, measured in the same run: the same step solved by the eng
 Picard iteration with its default least squares (an SVD of the Anderson history,
 ``Picard(anderson=6, least_squares="svd")``), as a user of ``metriplectic.Picard`` would
 write it, and the same step without the particle-diagonal preconditioner
-(``precondition=False``, the previous default); the ratios are the default solver's time
-over each baseline's. The command only uses
+(``precondition=False``, the previous default), and the default solver with the previous
+state tolerance ``1e-13`` (``collision_solver(state_tol=1e-13)``); the ratios are the
+default solver's time over each baseline's. The command only uses
 ``collision_advance(v, w, cell, dt, C, cells, dx, mesh, substeps)``, so that it also runs on
 a version of the library without the ``solver`` argument (then without the baseline).
 """
@@ -69,6 +70,7 @@ def main() -> None:
         runs["Picard, SVD least squares"] = timed(solver=Picard(
             max_iter=base.max_iter, anderson=base.anderson, state_tol=base.state_tol,
             patience=base.patience))
+        runs["state_tol 1e-13"] = timed(solver=col.collision_solver(state_tol=1e-13))
     if "precondition" in inspect.signature(col.collision_advance).parameters:
         runs["unpreconditioned"] = timed(precondition=False)
     print(f"N = {args.particles}, C = {args.collisions}, one collision sub-step of dt = 0.1 "
