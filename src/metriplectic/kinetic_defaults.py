@@ -10,9 +10,9 @@ Units of the Vlasov run: plasma frequency, thermal speed, Debye length. Why each
   collisions raise the noise floor; the field's peaks are pi/omega = 2.4 apart, near
   t = 2.6, 5.0, 7.4, 9.8, 12.2, 14.6, and the window ends at 12.2 at the latest, so 13 keeps
   every peak that 14 kept and saves 10 of 140 steps) the scheme's mode is 1.9 %
-  from the unsmoothed linearised Landau-operator mode; the PIC run at N = 1e5 costs about 700 s
-  of processor time and was not confirmed (``docs/vlasov.md``: the seeds and the convergence
-  study).
+  from the unsmoothed linearised Landau-operator mode, and the PIC run at N = 1e5 (seed 0)
+  fits 1.7 % / 0.6 % from it, with stated errors of 26 % / 1.5 %, in 525 s of processor time
+  (the three minutes are not met: ``docs/vlasov.md``, the seeds and the convergence study).
 * ``mesh_h = 0.5``, ``mesh_h_coarse = 0.8``: the spacings of the two velocity meshes of the
   extrapolated regularised entropy. One mesh of spacing h makes the particle collision
   operator the Landau operator of the density smoothed by the mesh's quadratic B-spline
