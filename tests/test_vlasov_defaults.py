@@ -43,6 +43,19 @@ def test_default_scheme_mode_is_the_landau_mode(unsmoothed):
     assert abs(s.real / unsmoothed.real - 1) < 0.002, (s, unsmoothed)
 
 
+def test_default_collisional_t_end_keeps_the_fifth_peak(unsmoothed):
+    """The collisional default final time holds the field's fifth peak (the latest end of a
+    measured fit window at N = 1e5: 12.2) with a quarter of the peak spacing to spare, and a
+    sixth would lie beyond t = 14 (the old default) too, so 13 keeps every peak 14 kept. The
+    peaks of the projected mode are pi/omega apart from the first one near t = 2.6 (every
+    measured window starts at 2.5 to 2.6). Negative control: t = 12 would cut the fifth peak."""
+    first, spacing = 2.6, np.pi / unsmoothed.real
+    fifth, sixth = first + 4 * spacing, first + 5 * spacing
+    assert fifth + 0.25 * spacing < VLASOV.t_end_collisional < sixth
+    assert sixth > 14.0
+    assert not fifth + 0.25 * spacing < 12.0
+
+
 def test_old_single_mesh_scheme_is_biased(unsmoothed):
     """Negative control: one mesh of h = 0.6 (the old default) is more than 5 % off in gamma,
     and the extrapolation's bias is O(h^4): halving it from 0.5 / 0.8 to 0.25 / 0.4 divides the
