@@ -81,6 +81,65 @@ def test_resume_refuses_a_checkpoint_of_another_run(tmp_path):
                                method="discrete-gradient", dt=0.01, n_save=20)
 
 
+def test_a_run_without_states_hands_back_its_end_state():
+    """``save_states=False`` keeps the state at the end (``z_final``), on a diffrax method
+    (the scheme's own saving: the checkpoint test below): the last state of the same run with
+    its states, to round-off (the two programs differ in their save function); the negative
+    control: the state one saved row before is not it."""
+    system = rigid_body()
+    kw = dict(method="dopri8", n_save=10, observables={"L2": lambda z: z @ z})
+    full = m.integrate(system, L0, 1.0, **kw)
+    bare = m.integrate(system, L0, 1.0, save_states=False, **kw)
+    assert bare.z is None and bare.z_final.shape == (3,)
+    atol = 4 * np.finfo(float).eps
+    np.testing.assert_allclose(bare.z_final, full.z[-1], rtol=0, atol=atol)
+    np.testing.assert_allclose(bare.observables["L2"], full.observables["L2"], rtol=0,
+                               atol=atol)
+    assert np.max(np.abs(bare.z_final - full.z[-2])) > 1e-3
+
+
+def test_an_observables_only_checkpoint_resumes_bit_for_bit(tmp_path):
+    """``integrate_checkpointed(save_states=False)``: the file holds the rows' observables, H
+    and S and the last state alone; killed and resumed, the run equals an uninterrupted one
+    bit for bit (rows and end state), a resume with another ``record`` entry is refused naming
+    it, and (negative control) a resume from a file whose last state was altered does not
+    reproduce the run."""
+    system = rigid_body()
+    kw = dict(method="discrete-gradient", dt=0.01, n_save=20, segment_saves=5,
+              observables={"L2": lambda z: z @ z, "L": lambda z: z}, save_states=False,
+              record={"option": 1})
+    whole = integrate_checkpointed(system, L0, 2.0, out=tmp_path / "whole.nc", **kw)
+    with_states = m.integrate(system, L0, 2.0, method="discrete-gradient", dt=0.01, n_save=20)
+    np.testing.assert_allclose(whole.observables["L"], with_states.z, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(whole.z_final, with_states.z[-1], rtol=0, atol=1e-14)
+    assert whole.z is None and np.max(np.abs(whole.z_final - with_states.z[-2])) > 1e-3
+    part = tmp_path / "part.nc"
+    with pytest.raises(_Killed):
+        integrate_checkpointed(system, L0, 2.0, out=part, integrate_fn=_dying_after(2), **kw)
+    with xr.open_dataset(part, engine="h5netcdf") as ds:
+        assert int(ds.attrs["complete"]) == 0 and ds.sizes["time"] == 11
+        assert "state" not in ds and ds["final_state"].shape == (3,)
+        assert ds["L"].shape == (11, 3)
+    with pytest.raises(CheckpointError, match="differs in: option"):
+        integrate_checkpointed(system, L0, 2.0, out=part, resume=True,
+                               **{**kw, "record": {"option": 2}})
+    bad = tmp_path / "bad.nc"
+    with xr.open_dataset(part, engine="h5netcdf") as ds:
+        altered = ds.load()
+    altered["final_state"] = altered["final_state"] * (1 + 1e-9)
+    altered.to_netcdf(bad, engine="h5netcdf")
+    resumed = integrate_checkpointed(system, L0, 2.0, out=part, resume=True, **kw)
+    for got, want in ((resumed.observables["L"], whole.observables["L"]),
+                      (resumed.energy, whole.energy), (resumed.entropy, whole.entropy),
+                      (resumed.z_final, whole.z_final), (resumed.t, whole.t)):
+        np.testing.assert_array_equal(got, want)  # bit for bit
+    assert resumed.z is None and resumed.stats["resumed_from_t"] == pytest.approx(1.0)
+    again = read_checkpoint(part)[0]  # a finished file reads back with its end state
+    np.testing.assert_array_equal(again.z_final, whole.z_final)
+    off = integrate_checkpointed(system, L0, 2.0, out=bad, resume=True, **kw)
+    assert np.max(np.abs(off.z_final - whole.z_final)) > 1e-12
+
+
 def test_sigkill_mid_run_then_resume(tmp_path, capsys):
     out = tmp_path / "run.nc"
     args = ["simulate", "rigid-body", "--method", "discrete-gradient", "--dt", "0.002",

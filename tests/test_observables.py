@@ -97,7 +97,8 @@ def test_negative_control_rows_one_save_apart_disagree(chain_runs) -> None:
 
 
 def test_run_without_states_allocates_no_state_rows(chain_runs) -> None:
-    """The memory of the compiled light solve does not grow with the saved rows.
+    """The memory of the compiled light solve does not grow with the saved rows (it returns
+    one state, its end).
 
     From ``n_save = 2`` to ``N_SAVE`` the light run's outputs and temporaries grow by far less
     than one state per extra row (its per-row series are scalars and a 4-vector), while the run
@@ -111,14 +112,15 @@ def test_run_without_states_allocates_no_state_rows(chain_runs) -> None:
     full_growth = _bytes(programs["full"]) - _bytes(programs["full_few"])
     assert light_growth < 0.01 * extra_rows, light_growth
     assert full_growth >= extra_rows, full_growth
-    assert programs["light"].memory_analysis().output_size_in_bytes < N * 8
+    # the light run hands back one state, its end (a next segment starts there), not its rows
+    assert programs["light"].memory_analysis().output_size_in_bytes < 2 * N * 8
     assert programs["full"].memory_analysis().output_size_in_bytes >= (N_SAVE + 1) * N * 8
 
 
 def test_observables_round_trip_through_netcdf(chain_runs, tmp_path) -> None:
     import xarray as xr
 
-    _, _, _, light, _ = chain_runs
+    _, _, with_states, light, _ = chain_runs
     path = light.save(tmp_path / "light.nc")
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         assert ds["var_T"].dims == ("time",)
@@ -130,7 +132,16 @@ def test_observables_round_trip_through_netcdf(chain_runs, tmp_path) -> None:
         np.testing.assert_array_equal(back.observables[name], value)
     np.testing.assert_array_equal(back.energy, light.energy)
     with pytest.raises(ValueError, match="^z: this run kept no states"):
-        back.z_final  # noqa: B018
+        back.component("S1")
+    with xr.open_dataset(path, engine="h5netcdf") as ds:  # the end state alone, by component
+        assert ds["final_state"].dims == ("component",)
+    np.testing.assert_array_equal(back.z_final, light.z_final)
+    # the scheme's end state (to round-off: the two programs differ in what they save), and
+    # not the row before (the control)
+    np.testing.assert_allclose(light.z_final, with_states.z[-1], rtol=0,
+                               atol=8 * np.finfo(float).eps * np.max(np.abs(with_states.z)))
+    assert np.max(np.abs(light.z_final - with_states.z[-2])) > 1e3 * np.max(
+        np.abs(light.z_final - with_states.z[-1]))
 
 
 def test_observables_of_a_batch_and_of_a_diffrax_method() -> None:

@@ -177,6 +177,9 @@ def integrate_checkpointed(
     integrate_fn: Callable[..., Any] | None = None,
     solver: Any = None,
     command: str | None = None,
+    observables: Any = None,
+    save_states: bool = True,
+    record: dict[str, Any] | None = None,
 ) -> Any:
     r"""Integrate like :func:`metriplectic.integrate`, checkpointing to ``out`` (``.nc``).
 
@@ -187,14 +190,21 @@ def integrate_checkpointed(
     (default :func:`metriplectic.integrate`; it must accept the same arguments); ``solver``,
     the discrete-gradient scheme's nonlinear solver, passed on (``integrate(solver=...)``);
     ``command``, the command named in the file's ``command`` attribute (default ``simulate``:
-    the file is read back by the command that wrote it). ``method`` may also be a diffrax
-    solver object (recorded by its class name), e.g. with
+    the file is read back by the command that wrote it); ``observables``, ``save_states``:
+    passed on (``save_states=False``: the file holds the observables, H and S of every saved
+    row and the last state alone, ``final_*``, from which a resumed run continues: O(n) in the
+    state, not O(n T)); ``record``, further entries of the run record, what identifies the
+    run beyond the system's name, parameters and start (options its functions or a caller's
+    flow close over: a resume with another value is refused, naming it). ``method`` may also
+    be a configured :class:`~metriplectic.DiscreteGradient` (recorded by its name) or a
+    diffrax solver object (recorded by its class name), e.g. with
     ``integrate_fn=functools.partial(integrate, adaptive=False)`` for a fixed step.
 
     Returns the whole trajectory, as :func:`~metriplectic.integrate` would, with
     ``stats["segments"]`` and, after a resume, ``stats["resumed_from_t"]``.
     """
     from .integrate import DEFAULT_N_SAVE, integrate, largest_divisor
+    from .integrators.discrete_gradient import DiscreteGradient
     from .integrators.methods import get_method
     from .io import atomic_path
 
@@ -202,8 +212,11 @@ def integrate_checkpointed(
     path = Path(out)
     if path.suffix.lower() != ".nc":
         raise ValueError(f"out: checkpoints are NetCDF files (.nc); got {str(path)!r}")
-    info = get_method(method) if isinstance(method, str) else None
-    name = info.name if info is not None else type(method).__name__
+    configured = isinstance(method, DiscreteGradient)
+    info = get_method("discrete-gradient" if configured else method) \
+        if configured or isinstance(method, str) else None
+    name = (method.name if configured else info.name) if info is not None \
+        else type(method).__name__
     z0 = system.check_state(z0, "z0")
     t0, t_end = float(t0), float(t_end)
     if info is not None and info.family == "discrete-gradient":
@@ -217,7 +230,9 @@ def integrate_checkpointed(
         segment_saves = max(1, math.ceil(n_save / _SEGMENTS))
     record = _run_record(system, z0, t0, t_end, name,
                          {"dt": dt, "rtol": rtol, "atol": atol, "n_save": n_save,
-                          "segment_saves": int(segment_saves)})
+                          "segment_saves": int(segment_saves),
+                          **({} if save_states else {"save_states": False}),
+                          **(record or {})})
     ts_full = np.linspace(t0, t_end, n_save + 1)
     ts_full[-1] = t_end
     bounds = list(range(0, n_save, int(segment_saves))) + [n_save]
@@ -239,7 +254,7 @@ def integrate_checkpointed(
         start_index = bounds.index(done_rows)
         pieces.append(old)
         stats_parts.extend(old.stats.get("segment_stats", []))
-        state = old.z[..., -1, :]
+        state = old.z_final
         resumed_from = float(old.t[-1])
 
     def write(complete: bool) -> Any:
@@ -259,14 +274,18 @@ def integrate_checkpointed(
     total = len(bounds) - 1
     for k in range(start_index, total):
         a, b = bounds[k], bounds[k + 1]
-        extra = {} if solver is None else {"solver": solver}
+        extra: dict[str, Any] = {} if solver is None else {"solver": solver}
+        if observables is not None:
+            extra["observables"] = observables
+        if not save_states:
+            extra["save_states"] = False
         seg = integrate_fn(system, state, float(ts_full[b]), t0=float(ts_full[a]),
-                           method=name if info is not None else method, dt=dt, rtol=rtol,
-                           atol=atol, n_save=b - a, **extra)
+                           method=name if info is not None and not configured else method,
+                           dt=dt, rtol=rtol, atol=atol, n_save=b - a, **extra)
         # the segment's first row repeats the last row of the one before
         pieces.append(seg if not pieces else _drop_first(seg))
         stats_parts.append({k2: v for k2, v in seg.stats.items() if k2 != "segment_stats"})
-        state = seg.z[..., -1, :]
+        state = seg.z_final
         traj = write(complete=(k == total - 1))
         if on_segment is not None:
             on_segment(k + 1, total)
@@ -289,21 +308,30 @@ def _rows(pieces: list[Any]) -> int:
 
 
 def _drop_first(traj: Any) -> Any:
+    """``traj`` without its first row (states, H, S and observables)."""
     from dataclasses import replace
 
-    return replace(traj, t=traj.t[1:], z=traj.z[..., 1:, :], energy=traj.energy[..., 1:],
-                   entropy=traj.entropy[..., 1:])
+    lead = (slice(None),) * (np.ndim(traj.energy) - 1)  # the batch axis, if any
+    rows = lead + (slice(1, None),)
+    return replace(traj, t=traj.t[1:], z=None if traj.z is None else traj.z[rows],
+                   energy=traj.energy[rows], entropy=traj.entropy[rows],
+                   observables={k: np.asarray(v)[rows] for k, v in traj.observables.items()})
 
 
 def _concatenate(pieces: list[Any], ts: np.ndarray, stats_parts: list[dict[str, Any]]) -> Any:
+    """The pieces' rows as one trajectory on ``ts``; the end state is the last piece's."""
     from dataclasses import replace
 
-    first = pieces[0]
+    axis = np.ndim(pieces[0].energy) - 1  # the time axis
+    first, last = pieces[0], pieces[-1]
     return replace(
         first,
         t=ts,
-        z=np.concatenate([p.z for p in pieces], axis=-2),
+        z=None if first.z is None else np.concatenate([p.z for p in pieces], axis=axis),
         energy=np.concatenate([p.energy for p in pieces], axis=-1),
         entropy=np.concatenate([p.entropy for p in pieces], axis=-1),
+        observables={k: np.concatenate([np.asarray(p.observables[k]) for p in pieces],
+                                       axis=axis) for k in first.observables},
         stats=_merge_stats(stats_parts),
+        z_end=last.z_end,
     )

@@ -210,7 +210,8 @@ def integrate(
     save_states:
         ``False`` keeps no states: the trajectory carries the observables, ``H`` and ``S`` only
         (``Trajectory.z`` is ``None``), and no ``(n_save + 1, n)`` array is allocated, which is
-        what a run of 10^6 components needs.
+        what a run of 10^6 components needs. The state at the end is kept
+        (``Trajectory.z_final``, ``(n,)`` or ``(B, n)``), so that a run can be continued.
     progress:
         Print diffrax's text progress meter while the solve runs.
     monitor:
@@ -552,7 +553,7 @@ def _integrate_diffrax(
         out_stats["rhs_evaluations_note"] = "not reported by diffrax for implicit solvers"
     if event is not None and z_end is not None:
         out_stats["z_final"] = z_end.tolist()
-    return _trajectory(system, info.name, times, series, out_stats)
+    return _trajectory(system, info.name, times, series, out_stats, solved.z_end)
 
 
 def _member_ends(t_end: Any, t0: float, n_members: int) -> np.ndarray:
@@ -664,7 +665,10 @@ def _integrate_ensemble(
 
 
 def _trajectory(system: MetriplecticSystem, method: str, ts: np.ndarray,
-                series: dict[str, np.ndarray], stats: dict[str, Any]) -> Trajectory:
+                series: dict[str, np.ndarray], stats: dict[str, Any],
+                z_end: np.ndarray | None = None) -> Trajectory:
+    """The result; ``z_end``: the end state of a run that saved no states (``Trajectory.z_final``
+    then returns it)."""
     return Trajectory(
         t=ts,
         z=series.get("z"),
@@ -677,6 +681,7 @@ def _trajectory(system: MetriplecticSystem, method: str, ts: np.ndarray,
         params={k: np.asarray(v).tolist() for k, v in system.params.items()},
         stats=stats,
         observables={k[4:]: v for k, v in series.items() if k.startswith("obs:")},
+        z_end=None if "z" in series or z_end is None else np.asarray(z_end),
     )
 
 
@@ -741,4 +746,4 @@ def _integrate_dg(
         stats["t_final"] = solved.t_final.tolist()
         if z_end is not None:
             stats["z_final"] = z_end.tolist()
-    return _trajectory(system, config.name, times, series, stats)
+    return _trajectory(system, config.name, times, series, stats, solved.z_end)

@@ -5,7 +5,8 @@ A :class:`Trajectory` holds
 * ``t``: saved times, shape ``(T,)`` (``(B, T)`` for a batch integrated to one end time per
   member);
 * ``z``: states, shape ``(T, n)`` for one initial condition or ``(B, T, n)`` for a batch
-  (``None`` for a run with ``save_states=False``);
+  (``None`` for a run with ``save_states=False``, which keeps its end state alone, ``z_end``,
+  shape ``(n,)`` or ``(B, n)``; in NetCDF the variables ``final_FIELD``, or ``final_state``);
 * ``observables``: time series of the run's observables by name, shape ``(T, *shape)`` or
   ``(B, T, *shape)``; in NetCDF each is a variable with dims (``ic``,) ``time`` and
   ``NAME_dim0``, ...;
@@ -69,6 +70,7 @@ class Trajectory:
     extras: dict[str, np.ndarray] = field(default_factory=dict)
     layout: StateLayout | None = None
     observables: dict[str, np.ndarray] = field(default_factory=dict)
+    z_end: np.ndarray | None = None  # the end state of a run without saved states
 
     def __post_init__(self) -> None:
         if self.layout is None:
@@ -103,7 +105,9 @@ class Trajectory:
 
     @property
     def z_final(self) -> np.ndarray:
-        """Last saved state(s)."""
+        """Last saved state(s); for a run without saved states, the state at its end."""
+        if self.z is None and self.z_end is not None:
+            return self.z_end
         return self._states()[..., -1, :]
 
     def component(self, name: str) -> np.ndarray:
@@ -186,7 +190,10 @@ class Trajectory:
         }
         coords: dict[str, Any] = {"time": self.t}
         if self.z is None:
-            pass
+            if self.z_end is not None:  # the end state alone: what a continued run starts from
+                lead = ("ic",) if self.batched else ()
+                for key, (dims, part) in self._end_parts().items():
+                    data_vars[f"final_{key}"] = (lead + dims, part)
         elif self.layout.kind == "names":
             data_vars["state"] = (dims_scalar + ("component",), self.z)
             coords["component"] = list(self.names or ())
@@ -220,6 +227,17 @@ class Trajectory:
             arr = np.asarray(value, dtype=float)
             attrs[f"param_{key}"] = arr if arr.ndim else float(arr)
         return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+    def _end_parts(self) -> dict[str, tuple[tuple[str, ...], np.ndarray]]:
+        """The end state by field: ``{key: (dims, array)}`` (``state`` for a flat or array
+        state)."""
+        assert self.layout is not None and self.z_end is not None
+        if self.layout.kind == "names":
+            return {"state": (("component",), np.asarray(self.z_end))}
+        parts = self.layout.unravel_numpy(np.asarray(self.z_end))
+        parts = parts if self.layout.kind == "fields" else {"state": parts}
+        return {key: (dims, parts[key]) for (key, _), dims in zip(self.layout.fields,
+                                                                  self.layout.dims)}
 
     def to_csv_text(self) -> str:
         """CSV with one row per saved time (and initial condition): t, components, H, S."""
@@ -281,8 +299,15 @@ class Trajectory:
         observables = {k: np.asarray(ds[k].values)
                        for k in json.loads(ds.attrs.get("observables_json", "[]"))}
         z: np.ndarray | None
+        z_end = None
         if not int(ds.attrs.get("states_saved", 1)):
             z = None
+            keys = ["state"] if layout.kind != "fields" else [k for k, _ in layout.fields]
+            if all(f"final_{k}" in ds.data_vars for k in keys):
+                lead = 1 if batched else 0
+                parts = [np.asarray(ds[f"final_{k}"].values, dtype=float) for k in keys]
+                z_end = np.concatenate([p.reshape(p.shape[:lead] + (-1,)) for p in parts],
+                                       axis=-1)
         elif layout.kind == "names":
             z = np.asarray(ds["state"].values, dtype=float)
         else:
@@ -302,6 +327,7 @@ class Trajectory:
             stats=json.loads(ds.attrs.get("stats_json", "{}")),
             layout=layout,
             observables=observables,
+            z_end=z_end,
         )
 
 

@@ -123,6 +123,8 @@ class _Solved(NamedTuple):
     S: np.ndarray
     observables: dict[str, np.ndarray]
     dg: dict[str, np.ndarray] | None
+    #: the state at the end of the solve (at t1, or at an event), for a run that saves no states
+    z_end: np.ndarray | None = None
 
 
 def _build_solver(plan: _Plan, dyn: tuple, **saving: Any) -> tuple[Any, Any, Any]:
@@ -161,7 +163,8 @@ def _solve_impl(system: MetriplecticSystem, z0: jax.Array, ts: jax.Array, dyn: t
     """One :func:`diffrax.diffeqsolve` per initial condition (vmapped over a batch).
 
     Returns the flat tuple ``(ts, failed, steps, accepted, rejected, t_final, [z], H, S,
-    *observables, *solver counters)`` (see :func:`_solve`).
+    *observables, *solver counters, [z_end])`` (see :func:`_solve`; ``z_end``, the state at the
+    end of the solve, when no states are saved).
     """
     import diffrax
 
@@ -209,9 +212,14 @@ def _solve_impl(system: MetriplecticSystem, z0: jax.Array, ts: jax.Array, dyn: t
         every = jnp.maximum(jnp.round((ts[1] - ts[0]) / dyn[0]), 1).astype(jnp.int64)
         saving = {"save_fn": lambda y, args: save(None, y, args), "save_rows": ts.shape[0],
                   "save_every": every}
-        saveat = diffrax.SaveAt(t1=True, fn=lambda t, y, args: t, solver_state=True)
-    else:
+        # diffrax keeps the end state alone: the rows are the scheme's, the end is the state
+        # a run without saved states hands back (for a checkpoint, a next segment)
+        saveat = diffrax.SaveAt(t1=True, solver_state=True)
+    elif plan.save_states:
         saveat = diffrax.SaveAt(ts=ts, t1=True, fn=save, solver_state=dg)
+    else:  # the rows of the save function, and the end state beside them (O(n), not O(n T))
+        saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts, t1=True, fn=save),
+                                      diffrax.SubSaveAt(t1=True)], solver_state=dg)
     if dg:
         solver, controller, dt0 = _build_solver(plan, dyn, **saving)
     event_fn = plan.event
@@ -251,6 +259,12 @@ def _solve_impl(system: MetriplecticSystem, z0: jax.Array, ts: jax.Array, dyn: t
         # with an event, diffrax compacts the saved rows: those before the stop, then the state
         # at the stop, then inf; sol.ts holds the actual time of every row
         sol_ts, ys = sol.ts, sol.ys
+        z_end = None
+        if deferred:
+            z_end = ys[-1]
+        elif not plan.save_states:
+            (sol_ts, _), (ys, z_end) = sol.ts, sol.ys
+            z_end = z_end[-1]
         if deferred:  # every row from the last asked-for one on holds it (the t1 row too)
             rows = jax.tree_util.tree_map(
                 lambda r: jnp.where((jnp.arange(r.shape[0]) >= last).reshape(
@@ -271,6 +285,8 @@ def _solve_impl(system: MetriplecticSystem, z0: jax.Array, ts: jax.Array, dyn: t
         out += [ys["obs:" + name] for name, _ in observables]
         if dg:
             out += [sol.solver_state[k] for k in _DG_COUNTERS]
+        if not plan.save_states:
+            out.append(z_end)
         return tuple(out)
 
     if z0.ndim == 1:
@@ -347,6 +363,9 @@ def _solve(system: MetriplecticSystem, z0: np.ndarray, ts: np.ndarray, plan: _Pl
     local_key = (static_def, tuple(static_leaves), treedef, plan)
     name = "diffrax-solve" if plan.kind == "diffrax" else "dg-solve"
     out = [np.asarray(a) for a in _cache.compiled(name, build, args, key, local_key)(*args)]
+    z_end = None
+    if not plan.save_states:
+        z_end, out = out[-1], out[:-1]
     ts_out, failed, steps, accepted, rejected, t_final = out[:6]
     rest = out[6:]
     n_series = 2 + int(plan.save_states) + len(plan.observables)
@@ -363,4 +382,4 @@ def _solve(system: MetriplecticSystem, z0: np.ndarray, ts: np.ndarray, plan: _Pl
     obs = {name_: rest[i] for i, (name_, _) in enumerate(plan.observables)}
     rest = rest[len(plan.observables):]
     dg = dict(zip(_DG_COUNTERS, rest)) if plan.kind == "discrete-gradient" else None
-    return _Solved(ts_out, failed, steps, accepted, rejected, t_final, z, H, S, obs, dg)
+    return _Solved(ts_out, failed, steps, accepted, rejected, t_final, z, H, S, obs, dg, z_end)
