@@ -171,21 +171,6 @@ def test_sigkill_mid_run_then_resume(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- metriplectic landau
-def _interrupt_after_checkpoints(monkeypatch, k):
-    """Make a run die right after its k-th checkpoint write (as a kill between two writes)."""
-    import metriplectic.checkpoint as ck
-
-    real, calls = ck.write_partial, {"n": 0}
-
-    def dying(*args, **kwargs):
-        real(*args, **kwargs)
-        calls["n"] += 1
-        if calls["n"] == k:
-            raise _Killed
-
-    monkeypatch.setattr(ck, "write_partial", dying)
-
-
 def _interrupt_after_writes(monkeypatch, k):
     """Make a run die right after its k-th atomic file write (a kill between two segments of
     :func:`metriplectic.checkpoint.integrate_checkpointed`)."""
@@ -277,11 +262,12 @@ def test_vlasov_cli_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, cap
     argv = ["vlasov", "landau-damping", "--particles", "1024", "--cells", "16", "--alpha", "0.1",
             "--t-end", "1.6", "--out", str(out)]  # the carry (x, v, E) is the same with collisions
     with monkeypatch.context() as mp_:
-        _interrupt_after_checkpoints(mp_, 3)  # 16 steps in segments of 1: killed at step 3
+        _interrupt_after_writes(mp_, 3)  # 16 steps in segments of 1: killed after a few
         with pytest.raises(_Killed):
             main(argv)
-    with xr.open_dataset(out, engine="h5netcdf") as ds:
-        assert int(ds.attrs["complete"]) == 0 and ds.sizes["step"] == 3
+    with xr.open_dataset(out, engine="h5netcdf") as ds:  # t = 0, some steps, the last state
+        assert int(ds.attrs["complete"]) == 0 and 2 <= ds.sizes["time"] < 17
+        assert ds["final_x"].shape == (1024,) and "x" not in ds
     assert main([*argv, "--resume"]) == 0
     fresh = tmp_path / "fresh.nc"
     assert main([*argv[:-1], str(fresh)]) == 0
@@ -292,6 +278,12 @@ def test_vlasov_cli_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, cap
         for name in ("energy", "entropy", "momentum", "mode1_abs", "state_v", "state_x"):
             np.testing.assert_array_equal(a[name].values, b[name].values)  # bit for bit
         np.testing.assert_array_equal(a.attrs["fit_gamma"], b.attrs["fit_gamma"])  # NaN: no fit
+        kept = {k: a[k].values for k in a.data_vars}
+    assert main([*argv, "--resume"]) == 0  # finished: read back, not rerun, the file the same
+    assert "already complete" in capsys.readouterr().err
+    with xr.open_dataset(out, engine="h5netcdf") as a:
+        for name, value in kept.items():
+            np.testing.assert_array_equal(a[name].values, value, err_msg=name)
     for bad, needle in (([*argv[:-2], "--resume"], "--resume: needs --out"),
                         ([*argv[:-2], "--out", ""], "--out"),
                         ([*argv[:-3], "1.2", "--out", str(out), "--resume"], "differs in: steps")):

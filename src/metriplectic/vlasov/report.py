@@ -119,12 +119,34 @@ def write_netcdf(rep: dict[str, Any], path: str | Path) -> None:
     ds.attrs["fit_window"] = np.asarray(rep["fit"]["window"])
     if "error_method" in rep["fit"]:
         ds.attrs["fit_error_method"] = rep["fit"]["error_method"]
+    for key in ("wall_s", "cpu_s"):  # the run's stepping time, as the report states it
+        if key in rep:
+            ds.attrs[key] = float(rep[key])
     base = _checkpoint_at(path)
-    if base is not None:  # the run's own checkpoint: keep its particles, series and record
+    if base is not None:  # the run's own checkpoint: keep its last state, rows and record
+        base = _run_part(base)
         attrs = {**base.attrs, **ds.attrs}
-        ds = base.merge(ds)
+        ds = base.drop_vars([k for k in ds.variables if k in base.variables]).merge(ds)
         ds.attrs = attrs
     atomic_write_with(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+
+
+def _run_part(ckpt: Any) -> Any:
+    """What the finished file keeps of the run's checkpoint (the file of
+    :func:`metriplectic.checkpoint.integrate_checkpointed`, no states but the last): the last
+    particles, field and step record as ``state_x``, ``state_v``, ``state_E``,
+    ``state_record``; the engine's rows (H, S, observables) as ``series_*`` on the axis
+    ``series_time`` (apart from the report's ``t``); the run record and ``complete``. A file
+    already in this form is kept as it is."""
+    if "layout_json" not in ckpt.attrs:
+        return ckpt
+    keep = {k: ckpt.attrs[k] for k in ("run_json", "complete", "command") if k in ckpt.attrs}
+    finals = [k for k in ckpt.data_vars if k.startswith("final_")]
+    out = ckpt.rename({k: "state_" + k[len("final_"):] for k in finals})
+    out = out.rename({k: "series_" + k for k in out.data_vars if not k.startswith("state_")})
+    out = out.rename({"time": "series_time"})
+    out.attrs = keep
+    return out
 
 
 def _checkpoint_at(path: str | Path) -> Any:

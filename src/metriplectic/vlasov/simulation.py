@@ -2,19 +2,25 @@ r"""The collisional Vlasov-Poisson run: Strang splitting of the PIC and collisio
 
 One step of length :math:`\Delta t` is :math:`\Phi^H_{\Delta t/2}\circ\Phi^C_{\Delta t}\circ
 \Phi^H_{\Delta t/2}` (:mod:`.pic` and :mod:`.collisions`); without collisions it is one
-:math:`\Phi^H_{\Delta t}`. Both sub-steps conserve the energy
-:math:`H = \sum\tfrac12 w|v|^2 + \tfrac12\Delta x\sum E^2` to round-off, so the composition does.
+:math:`\Phi^H_{\Delta t}`. The run is the engine's: :func:`metriplectic.integrate` (or, with a
+checkpoint, :func:`metriplectic.checkpoint.integrate_checkpointed`) on the plasma of
+:func:`run_system` with ``DiscreteGradient(split="strang-hamiltonian")``, whose two sub-steps are
+this package's PIC push and collision step (:func:`_flows`); the diagnostics are observables of
+the returned :class:`~metriplectic.Trajectory`, and :class:`VlasovRun` is a view of it.
+Both sub-steps conserve the energy :math:`H = \sum\tfrac12 w|v|^2 + \tfrac12\Delta x\sum E^2`
+to round-off, so the composition does.
 Both conserve the total momentum to round-off as well (the PIC sub-step after removing the grid
 self-force from the particle forces, see :mod:`.pic`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import json
 import time
 from pathlib import Path
 from typing import Any
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -25,13 +31,166 @@ from . import collisions as col
 from . import pic
 from .loading import load_anisotropic, load_landau
 
-__all__ = ["VlasovRun", "default_t_end", "run", "landau_damping", "relaxation",
-           "structure_diagnostics"]
+__all__ = ["RECORD", "VlasovRun", "default_t_end", "run", "run_system", "landau_damping",
+           "relaxation", "structure_diagnostics"]
+
+
+#: The step record carried in the state (field ``record``): what the sub-steps of the last
+#: step did, so that each saved row holds its step's record. Hamiltonian sub-steps write the
+#: first slot ``*_a``, or the second ``*_b`` after a collision sub-step (``phase`` 1).
+RECORD = ("newton_a", "newton_b", "residual_a", "residual_b", "cells_a", "cells_b", "phase",
+          "collision_entropy_change", "newton_C", "residual_C", "collision_substeps",
+          "occupancy")
+_R = {name: i for i, name in enumerate(RECORD)}
+
+
+def _deposit(a, s, M):
+    """Edge sums of the particle values ``a`` with the weights of :func:`.pic._interp` at the
+    edge coordinates ``s`` (its transpose)."""
+    m = jnp.floor(s)
+    f = s - m
+    m = m.astype(jnp.int32)
+    return jnp.zeros(M, a.dtype).at[m % M].add((1 - f) * a).at[(m + 1) % M].add(f * a)
+
+
+def run_system(w, grid: pic.Grid, collisions: float, mesh: Any, *, field: bool = True,
+               kernel: str = VLASOV.kernel, cap: int | None = None) -> Any:
+    r"""The plasma of a run as a :class:`metriplectic.MetriplecticSystem` with the field kept
+    in the state (Ampere form), fields ``x (N,)``, ``v (N, 2)``, ``E (M,)`` and ``record``
+    (:data:`RECORD`, read by no function of the system):
+
+    .. math::
+
+       H = \sum_i\tfrac12 w_i|v_i|^2 + \tfrac12\Delta x\sum_j E_{j+1/2}^2,\qquad
+       (Ju)_{x_i} = \frac{u_{v_{x,i}}}{w_i},\quad
+       (Ju)_{v_{x,i}} = -\frac{u_{x_i}}{w_i} - \frac{(B^T P u_E)_i}{\Delta x},\quad
+       (Ju)_E = \frac{P B u_{v_x}}{\Delta x},
+
+    :math:`B` the deposit of particle values on the edges by the hat function (the transpose
+    of the linear interpolation of the field at the particles), :math:`P` the removal of the
+    mean. :math:`J` is antisymmetric (:math:`a^TJb = -b^TJa` term by term) and
+    :math:`J\nabla H` is :math:`\dot x = v_x`, :math:`\dot v_x = -E(x)`,
+    :math:`\dot E = P B(wv_x)/\Delta x` (Ampere's law, charge :math:`-1`), the flow that
+    :func:`.pic.hamiltonian_step` discretises. :math:`\mathsf G` is the cell-local Landau
+    operator of :mod:`.collisions` on the velocities; ``collisions = 0`` gives no metric part
+    and ``field=False`` (with collisions) no Poisson part, so the engine's splitting makes one
+    sub-step of the whole step (:func:`metriplectic.integrators.dg_scheme._substeps`).
+    """
+    from ..operators import Operator
+    from ..system import MetriplecticSystem
+
+    w = np.asarray(w, float)
+    N, M, dx = w.shape[0], grid.cells, grid.dx
+    C = float(collisions)
+    gamma = col.kernel_gamma(kernel)
+
+    def H(z: Any, p: Any) -> Any:
+        return pic.kinetic_energy(z["v"], p["w"]) + pic.field_energy(z["E"], grid)
+
+    def S(z: Any, p: Any) -> Any:
+        return col.entropy(z["v"], p["w"], col.cell_index(z["x"], dx, M), M, dx, mesh)
+
+    def J_mv(z: Any, u: Any, p: Any) -> Any:
+        wp = p["w"]
+        s = z["x"] / dx - 0.5
+        uE = u["E"] - jnp.mean(u["E"])
+        pull = pic._interp(uE, s, M) / dx
+        push = _deposit(u["v"][:, 0], s, M) / dx
+        return {"x": u["v"][:, 0] / wp,
+                "v": jnp.stack([-u["x"] / wp - pull, jnp.zeros_like(u["x"])], axis=1),
+                "E": push - jnp.mean(push), "record": jnp.zeros_like(u["record"])}
+
+    def G_mv(z: Any, u: Any, p: Any) -> Any:
+        wp = p["w"]
+        cell = col.cell_index(z["x"], dx, M)
+        dv = col.field(z["v"], u["v"] / wp[:, None], wp, cell, M, dx, C, gamma, cap)
+        return {"x": jnp.zeros_like(u["x"]), "v": dv, "E": jnp.zeros_like(u["E"]),
+                "record": jnp.zeros_like(u["record"])}
+
+    hamiltonian = field or C == 0
+    return MetriplecticSystem(
+        J=Operator(J_mv, name="particle bracket (Ampere form)") if hamiltonian else None,
+        G=Operator(G_mv, name="cell-local Landau") if C > 0 else None,
+        H=H, S=S, fields={"x": (N,), "v": (N, 2), "E": (M,), "record": (len(RECORD),)},
+        dims={"x": ("particle",), "v": ("particle", "velocity"), "E": ("edge",),
+              "record": ("entry",)},
+        params={"w": w}, name="vlasov-pic-ampere",
+        description=f"1D2V PIC plasma with its field, N = {N}, M = {M}, C = {C:g} ({kernel})")
+
+
+def _flows(grid: pic.Grid, collisions: float, mesh: Any, nseg: int, maxit: int,
+           substeps: int, kernel: str, cap: int | None) -> tuple:
+    """The sub-steps of the split run, ``(system, z, dt) -> (z', info)`` on the flat state of
+    :func:`run_system`: the energy-conserving PIC push (:func:`.pic.hamiltonian_step`) and the
+    collision sub-step (:func:`.collisions.collision_advance`), each writing its part of the
+    step record."""
+    from ..integrators import dg_scheme as dg
+
+    M, dx, C = grid.cells, grid.dx, float(collisions)
+    gamma = col.kernel_gamma(kernel)
+
+    def push(system: Any, z: Any, dt: Any) -> tuple:
+        s = system.unravel(z)
+        w = system.params["w"]
+        x, v, E, it, err, cm = pic.hamiltonian_step(s["x"], s["v"], s["E"], w, dt, grid, nseg,
+                                                    maxit)
+        rec = s["record"]
+        second = rec[_R["phase"]] == 1
+        vals = jnp.stack([it.astype(rec.dtype), err, cm])
+        a = rec.at[jnp.array([_R["newton_a"], _R["residual_a"], _R["cells_a"]])].set(vals)
+        b = rec.at[jnp.array([_R["newton_b"], _R["residual_b"], _R["cells_b"]])].set(vals)
+        rec = jnp.where(second, b.at[_R["phase"]].set(0.0), a)
+        out = system.ravel({"x": x, "v": v, "E": E, "record": rec})
+        # a fixed-point iteration run to its round-off floor: accepted as the PIC push always was
+        info = dg._StepInfo(iterations=it, status=jnp.asarray(dg._CONVERGED), residual=err,
+                            correction=err, krylov=jnp.asarray(0))
+        return out, info
+
+    def collide(system: Any, z: Any, dt: Any) -> tuple:
+        s = system.unravel(z)
+        w = system.params["w"]
+        x, v = s["x"], s["v"]
+        cell = col.cell_index(x, dx, M)
+        s_before = col.entropy(v, w, cell, M, dx, mesh)
+        v, info, nsub = col.collision_advance(v, w, cell, dt, C, M, dx, mesh, substeps,
+                                              gamma=gamma, cap=cap)
+        occ = jnp.max(jnp.bincount(cell, length=M))
+        s_after = col.entropy(v, w, cell, M, dx, mesh)
+        rec = s["record"]
+        keys = ("collision_entropy_change", "newton_C", "residual_C", "collision_substeps",
+                "occupancy", "phase")
+        vals = jnp.stack([s_after - s_before, info.iterations, info.residual, nsub, occ, 1]
+                         ).astype(rec.dtype)
+        rec = rec.at[jnp.array([_R[k] for k in keys])].set(vals)
+        return system.ravel({"x": x, "v": v, "E": s["E"], "record": rec}), info
+
+    return push, collide
+
+
+def _observables(w: np.ndarray, grid: pic.Grid) -> dict[str, Any]:
+    """The diagnostics of every saved state, as :func:`metriplectic.integrate` observables
+    (the regularised entropy is the system's S, saved as the trajectory's entropy)."""
+    wj = jnp.asarray(w)
+
+    def mode1(z: Any) -> Any:
+        m = pic.mode(z["E"], grid, 1)
+        return jnp.stack([m.real, m.imag])
+
+    return {
+        "field_energy": lambda z: pic.field_energy(z["E"], grid),
+        "kinetic_energy": lambda z: pic.kinetic_energy(z["v"], wj),
+        "momentum": lambda z: jnp.sum(wj[:, None] * z["v"], axis=0),
+        "mode1": mode1,
+        "vmax": lambda z: jnp.max(jnp.abs(z["v"])),
+        "step_record": lambda z: z["record"],
+    }
 
 
 class VlasovRun(dict):
     r"""The series of one run of :func:`run` (a ``dict``: ``"t"``, ``"energy"``,
-    ``"momentum"``, ``"entropy"``, ``"mode1"``, ... and ``"final"``), with a notebook summary.
+    ``"momentum"``, ``"entropy"``, ``"mode1"``, ... and ``"final"``), with a notebook summary:
+    a view of the engine's :class:`~metriplectic.Trajectory` (``"trajectory"``; its
+    observables, entropy and end state), made by :meth:`from_trajectory`.
 
     The summary: particles, cells, steps, times, the relative energy drift
     :math:`\max_t |E(t) - E(0)| / |E(0)|` with :math:`E` the field plus kinetic energy, the
@@ -60,32 +219,70 @@ class VlasovRun(dict):
         rows.append(("stepping wall time [s]", f"{float(self['wall_s']):.3g}"))
         return summary_table(rows, "metriplectic-vlasov-run")
 
+    @classmethod
+    def from_trajectory(cls, traj: Any, system: Any, **extra: Any) -> VlasovRun:
+        """The series of ``traj`` (a run of :func:`run_system`'s plasma with
+        :func:`_observables`, saved at every step) under the names of the run: the energies,
+        momentum, entropy and ``mode1`` (complex) at ``t = 0, dt, ...``; the per-step record of
+        the sub-steps (:data:`RECORD`) at the step ends; ``"final"``, the particles and field
+        ``(x, v, E)`` at the end. ``extra``: further entries (``grid``, ``mesh``, times)."""
+        ob = {k: np.asarray(v) for k, v in traj.observables.items()}
+        out: dict[str, Any] = {k: ob[k] for k in ("field_energy", "kinetic_energy", "momentum",
+                                                  "vmax")}
+        out["entropy"] = np.asarray(traj.entropy)
+        out["mode1"] = ob["mode1"][:, 0] + 1j * ob["mode1"][:, 1]
+        rec = {name: ob["step_record"][1:, i] for i, name in enumerate(RECORD)}
+        out["collision_entropy_change"] = rec["collision_entropy_change"]
+        out["newton_H"] = (rec["newton_a"] + rec["newton_b"]).astype(np.int64)
+        out["residual_H"] = np.maximum(rec["residual_a"], rec["residual_b"])
+        out["newton_C"] = rec["newton_C"].astype(np.int64)
+        out["residual_C"] = rec["residual_C"]
+        out["collision_substeps"] = rec["collision_substeps"].astype(np.int64)
+        out["max_cells"] = np.maximum(rec["cells_a"], rec["cells_b"])
+        out["occupancy"] = rec["occupancy"].astype(np.int64)
+        out["t"] = np.asarray(traj.t)
+        out["energy"] = out["field_energy"] + out["kinetic_energy"]
+        final = system.layout.unravel_numpy(np.asarray(traj.z_final))
+        out["final"] = tuple(np.asarray(final[key]) for key in ("x", "v", "E"))
+        out["trajectory"] = traj
+        out.update(extra)
+        return cls(out)
+
 
 def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, steps: int,
         h: float = VLASOV.mesh_h, h_coarse: float = VLASOV.mesh_h_coarse,
         substeps: int = VLASOV.collision_substeps, field: bool = True,
         maxit: int = VLASOV.hamiltonian_maxit, kernel: str = VLASOV.kernel,
         cap: int | None = None, checkpoint: Any = None,
-        resume: bool = False, segment: int | None = None) -> dict[str, Any]:
+        resume: bool = False, segment: int | None = None) -> VlasovRun:
     """Integrate ``steps`` steps from the particles ``x (N,)``, ``v (N, 2)``, ``w (N,)``.
 
-    ``field=False`` drops the Hamiltonian sub-step (positions frozen): the homogeneous
-    collisional relaxation. The collision sub-step of length ``dt`` is ``substeps``
-    discrete-gradient steps of ``dt / substeps``, halved automatically where the implicit
-    solve does not reach round-off (its contraction degrades as ``dt C |v_i - v_j|^2 / h^2``
-    grows); ``h`` is the velocity-mesh spacing of the regularised entropy, ``h_coarse > h``
-    the second spacing of the extrapolated entropy (:class:`.collisions.ExtrapolatedMesh`;
-    0: one mesh).
-    Returns NumPy time series at ``t = 0, dt, ..., steps dt``.
+    One :func:`metriplectic.integrate` call on the plasma of :func:`run_system` (its field in
+    the state) with ``DiscreteGradient(split="strang-hamiltonian", hamiltonian_flow=<PIC push>,
+    metric_flow=<collision step>)`` (:func:`_flows`), its diagnostics observables saved at
+    every step (:func:`_observables`, no states kept). ``field=False`` drops the Hamiltonian
+    sub-step (positions frozen): the homogeneous collisional relaxation; without collisions
+    the system has no metric and a step is one push. The collision sub-step of length ``dt``
+    is ``substeps`` discrete-gradient steps of ``dt / substeps``, halved automatically where
+    the implicit solve does not reach round-off (its contraction degrades as
+    ``dt C |v_i - v_j|^2 / h^2`` grows); ``h`` is the velocity-mesh spacing of the
+    regularised entropy, ``h_coarse > h`` the second spacing of the extrapolated entropy
+    (:class:`.collisions.ExtrapolatedMesh`; 0: one mesh).
+    Returns the :class:`VlasovRun` view of the trajectory: NumPy time series at
+    ``t = 0, dt, ..., steps dt``.
 
-    The steps run as segments of ``segment`` steps (default: all at once; with a
-    ``checkpoint``, the largest divisor of ``steps`` not above ``steps / 16``), one compiled
-    program for all. With ``checkpoint`` (a ``.nc`` path) the particles and the series so far
-    are written atomically, marked incomplete, about every sixteenth of the run
-    (:func:`metriplectic.checkpoint.write_partial`); ``resume=True`` continues such a file of
-    the same run from the particles it holds. A segment depends only on the particles at its
-    start, so the result is the same bit for bit however the run is segmented or interrupted.
+    With ``checkpoint`` (a ``.nc`` path) the run is
+    :func:`metriplectic.checkpoint.integrate_checkpointed` (``command="vlasov"``) in segments
+    of ``segment`` steps (default: the largest divisor of ``steps`` not above ``steps / 16``,
+    so that every segment is one compiled program): after each, the diagnostics so far and
+    the last state (particles, field, step record) are written atomically, marked
+    incomplete; ``resume=True`` continues such a file of the same run (its options are part
+    of the run record), and reads a finished one back. A segment depends only on the state at
+    its start, so a resumed run equals an uninterrupted one bit for bit.
     """
+    from ..integrate import integrate
+    from ..integrators.discrete_gradient import DiscreteGradient
+
     if dt <= 0 or not np.isfinite(dt):
         raise ValueError(f"dt: expected a positive step, got {dt}")
     if cells < 4:
@@ -100,52 +297,14 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
     nseg = pic.segments_needed(vmax + 1.0, dt, grid)
     mesh = col.entropy_mesh(vmax, h, h_coarse)
     E0 = pic.gauss_field(x, w, grid)
-    dx = grid.dx
     C = float(collisions)
 
     gamma = col.kernel_gamma(kernel)
     if gamma != 0 and cap is None:
-        counts = np.bincount(np.asarray(col.cell_index(x, dx, cells)), minlength=cells)
+        counts = np.bincount(np.asarray(col.cell_index(x, grid.dx, cells)), minlength=cells)
         cap = int(min(len(w), int(1.5 * counts.max()) + 16))
     if substeps < 1:
         raise ValueError(f"substeps: expected a positive integer, got {substeps}")
-
-    def S_of(x, v, w):
-        return col.entropy(v, w, col.cell_index(x, dx, cells), cells, dx, mesh)
-
-    def diag(x, v, E, w):
-        return dict(field_energy=pic.field_energy(E, grid), kinetic_energy=pic.kinetic_energy(v, w),
-                    momentum=jnp.sum(w[:, None] * v, axis=0), entropy=S_of(x, v, w),
-                    mode1=pic.mode(E, grid, 1), vmax=jnp.max(jnp.abs(v)))
-
-    def step(carry, w):
-        x, v, E = carry
-        zero = jnp.asarray(0.0)
-        if C > 0:
-            if field:
-                x, v, E, it1, r1, c1 = pic.hamiltonian_step(x, v, E, w, 0.5 * dt, grid, nseg, maxit)
-            cell = col.cell_index(x, dx, cells)
-            s_before = col.entropy(v, w, cell, cells, dx, mesh)
-            v, info, nsub = col.collision_advance(v, w, cell, dt, C, cells, dx, mesh,
-                                                  substeps, gamma=gamma, cap=cap)
-            itc, rc = info.iterations, info.residual
-            occ = jnp.max(jnp.bincount(cell, length=cells))
-            s_after = col.entropy(v, w, cell, cells, dx, mesh)
-            if field:
-                x, v, E, it2, r2, c2 = pic.hamiltonian_step(x, v, E, w, 0.5 * dt, grid, nseg, maxit)
-                itH, rH, cm = it1 + it2, jnp.maximum(r1, r2), jnp.maximum(c1, c2)
-            else:
-                itH, rH, cm = 0, zero, zero
-        else:
-            x, v, E, itH, rH, cm = pic.hamiltonian_step(x, v, E, w, dt, grid, nseg, maxit)
-            s_before = s_after = zero
-            itc, rc, nsub, occ = 0, zero, 0, 0
-        out = diag(x, v, E, w)
-        out.update(collision_entropy_change=s_after - s_before, newton_H=itH, residual_H=rH,
-                   newton_C=itc, residual_C=rc, collision_substeps=nsub, max_cells=cm,
-                   occupancy=occ)
-        return (x, v, E), out
-
     if segment is None:
         segment = steps if checkpoint is None else largest_divisor(steps, -(-steps // 16))
     if segment < 1 or steps % segment:
@@ -156,36 +315,41 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
               "field": bool(field), "maxit": int(maxit), "kernel": kernel,
               "cap": None if cap is None else int(cap), "segment": int(segment),
               "particles_sha256": state_digest(x, v, w)}
-    n_seg = steps // segment
-    every = max(1, -(-steps // 16) // segment)  # segments between two checkpoints
-    parts: list[dict[str, np.ndarray]] = []
-    carry = (x, v, E0)
-    done, wall, cpu = 0, 0.0, 0.0
-    if resume and checkpoint is not None and Path(checkpoint).exists():
-        carry, parts, done, wall, cpu = _read_checkpoint(checkpoint, record)
-
-    t0 = time.perf_counter()
-    # w is an argument, not a closure constant: XLA would otherwise constant-fold the deposits
-    run_jit = jax.jit(lambda c, w: jax.lax.scan(lambda cc, _: step(cc, w), c, None,
-                                                   length=segment))
-    compiled = run_jit.lower(carry, w).compile() if done < n_seg else None
-    compile_s = time.perf_counter() - t0
-    for k in range(done, n_seg):
+    system = run_system(np.asarray(w), grid, C, mesh, field=field, kernel=kernel, cap=cap)
+    push, collide = _flows(grid, C, mesh, nseg, maxit, substeps, kernel, cap)
+    method = DiscreteGradient(split="strang-hamiltonian", hamiltonian_flow=push,
+                              metric_flow=collide)
+    obs = _observables(np.asarray(w), grid)
+    z0 = system.ravel({"x": x, "v": v, "E": E0, "record": jnp.zeros(len(RECORD))})
+    path = None if checkpoint is None else Path(checkpoint)
+    finished = _finished_run(path, record) if resume and path is not None else None
+    wall = cpu = compile_s = 0.0
+    if finished is not None:
+        traj, wall, cpu = finished
+    else:
         t1, c1 = time.perf_counter(), time.process_time()
-        carry, series = compiled(carry, w)
-        jax.block_until_ready(carry)
-        wall += time.perf_counter() - t1
-        cpu += time.process_time() - c1
-        parts.append({key: np.asarray(val) for key, val in series.items()})
-        if checkpoint is not None and ((k + 1) % every == 0 or k + 1 == n_seg):
-            _write_checkpoint(checkpoint, record, carry, parts, k + 1 == n_seg, wall, cpu)
-    xf, vf, Ef = carry
-    series = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
-    first = {k: np.asarray(val)[None] for k, val in diag(x, v, E0, w).items()}
-    out = {k: np.concatenate([first[k], np.asarray(series[k])]) for k in first}
-    for k in ("collision_entropy_change", "newton_H", "residual_H", "newton_C", "residual_C",
-              "collision_substeps", "max_cells", "occupancy"):
-        out[k] = np.asarray(series[k])
+        with _compile_time() as spent:
+            if path is None and segment == steps:
+                traj = integrate(system, z0, steps * dt, method=method, dt=dt, n_save=steps,
+                                 observables=obs, save_states=False)
+            else:
+                from ..checkpoint import integrate_checkpointed
+
+                if path is None:
+                    raise ValueError("segment: segments are the checkpoints of a run; give "
+                                     "checkpoint= or leave segment unset")
+                traj = integrate_checkpointed(
+                    system, z0, steps * dt, out=path, resume=resume, method=method, dt=dt,
+                    n_save=steps, segment_saves=segment, observables=obs, save_states=False,
+                    command="vlasov", record=record)
+        compile_s = spent[0]
+        # the run without its compilation (XLA compiles on the calling thread: its wall time
+        # is its processor time); tracing and the driver's host work stay in
+        wall = time.perf_counter() - t1 - compile_s
+        cpu = max(time.process_time() - c1 - compile_s, 0.0)
+    out = VlasovRun.from_trajectory(traj, system, wall_s=wall, compile_s=compile_s, cpu_s=cpu,
+                                    mesh=mesh, grid=grid)
+    out["t"] = dt * np.arange(steps + 1)
     if np.max(out["max_cells"]) > nseg - 1:
         raise RuntimeError(f"a particle crossed more than {nseg - 1} cells in one step: "
                            "reduce --dt")
@@ -194,59 +358,68 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
                            f"more than the table width {cap}: pass a larger cap")
     if np.max(out["vmax"]) > mesh.inner:
         raise RuntimeError("a velocity left the entropy mesh: increase its extent (h)")
-    out["t"] = dt * np.arange(steps + 1)
-    out["energy"] = out["field_energy"] + out["kinetic_energy"]
-    out["wall_s"] = wall  # the time steps alone (compilation in compile_s)
-    out["compile_s"] = compile_s
-    out["cpu_s"] = cpu  # processor time of the time steps, all threads
-    out["final"] = (np.asarray(xf), np.asarray(vf), np.asarray(Ef))
-    out["mesh"] = mesh
-    out["grid"] = grid
-    return VlasovRun(out)
+    return out
 
 
-def _write_checkpoint(path: Any, record: dict, carry: tuple, parts: list[dict], complete: bool,
-                      wall: float, cpu: float) -> None:
-    """The particles (the carry of the step) and every series so far, as one NetCDF file."""
+def _finished_run(path: Path, record: dict[str, Any]) -> tuple | None:
+    """``(trajectory, wall_s, cpu_s)`` of the finished file of this run at ``path`` (the
+    command's file, :func:`.report.write_netcdf`: the engine's rows as ``series_*``, the last
+    state as ``state_*``), or None when there is none (a file of another run is refused)."""
     import xarray as xr
 
-    from ..checkpoint import write_partial
+    from ..checkpoint import CheckpointError, _same_run
+    from ..trajectory import Trajectory
 
-    x, v, E = (np.asarray(a) for a in carry)
-    data = {"state_x": (("particle",), x), "state_v": (("particle", "velocity"), v),
-            "state_E": (("edge",), E)}
-    for key in parts[0]:
-        val = np.concatenate([p[key] for p in parts])
-        dims = ("step",) + tuple(f"{key}_{i}" for i in range(val.ndim - 1))
-        if np.iscomplexobj(val):
-            data[f"series_{key}__re"], data[f"series_{key}__im"] = (dims, val.real), (dims,
-                                                                                      val.imag)
-        else:
-            data[f"series_{key}"] = (dims, val)
-    ds = xr.Dataset(data, attrs={"wall_s": wall, "cpu_s": cpu})
-    write_partial(path, ds, record, complete)
+    if not path.exists():
+        return None
+    try:
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            if not int(ds.attrs.get("complete", 0)) or "series_energy" not in ds.data_vars:
+                return None
+            ds = ds.load()
+        old = json.loads(ds.attrs["run_json"])
+    except (OSError, ValueError, KeyError) as exc:
+        raise CheckpointError(f"--resume: cannot read {str(path)!r} as a checkpoint ({exc})") \
+            from None
+    _same_run(path, {k: old.get(k) for k in record}, record)
+    series = {k[len("series_"):]: ds[k].values for k in ds.data_vars if k.startswith("series_")}
+    z_end = np.concatenate([np.asarray(ds[f"state_{k}"].values).ravel()
+                            for k in ("x", "v", "E", "record")])
+    traj = Trajectory(t=np.asarray(ds["series_time"].values), z=None, energy=series.pop("energy"),
+                      entropy=series.pop("entropy"), names=None, method=str(old["method"]),
+                      observables=series, z_end=z_end,
+                      layout=_layout(len(ds["state_x"]), len(ds["state_E"])))
+    return traj, float(ds.attrs.get("wall_s", 0.0)), float(ds.attrs.get("cpu_s", 0.0))
 
 
-def _read_checkpoint(path: Any, record: dict) -> tuple:
-    from ..checkpoint import read_partial
+def _layout(N: int, M: int) -> Any:
+    """The state layout of :func:`run_system` for ``N`` particles and ``M`` cells."""
+    from ..state import StateLayout
 
-    ds, _ = read_partial(path, record)
-    carry = tuple(jnp.asarray(ds[f"state_{k}"].values) for k in ("x", "v", "E"))
-    series: dict[str, np.ndarray] = {}
-    for name in ds.data_vars:
-        if not name.startswith("series_"):
-            continue
-        key = name[len("series_"):]
-        if key.endswith("__im"):
-            continue
-        if key.endswith("__re"):
-            key = key[:-4]
-            series[key] = ds[name].values + 1j * ds[f"series_{key}__im"].values
-        else:
-            series[key] = ds[name].values
-    done = ds.sizes.get("step", 0) // record["segment"]
-    return (carry, [series] if series else [], done, float(ds.attrs.get("wall_s", 0.0)),
-            float(ds.attrs.get("cpu_s", 0.0)))
+    return StateLayout.from_args(fields={"x": (N,), "v": (N, 2), "E": (M,),
+                                         "record": (len(RECORD),)})
+
+
+@contextlib.contextmanager
+def _compile_time() -> Any:
+    """``[seconds]`` that JAX spent lowering and compiling programs inside the block (its
+    compile events; tracing is left out, its events nest), filled in when the block ends."""
+    from jax import monitoring
+
+    events = {"/jax/core/compile/jaxpr_to_mlir_module_duration",
+              "/jax/core/compile/backend_compile_duration"}
+    spent, total = [0.0], [0.0]
+
+    def listen(event: str, duration: float, **_: Any) -> None:
+        if event in events:
+            total[0] += duration
+
+    monitoring.register_event_duration_secs_listener(listen)
+    try:
+        yield spent
+    finally:
+        monitoring.unregister_event_duration_listener(listen)
+        spent[0] = total[0]
 
 
 def landau_damping(k: float = VLASOV.k, alpha: float = VLASOV.alpha,
