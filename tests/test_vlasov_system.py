@@ -69,3 +69,44 @@ def test_hamiltonian_field_is_the_pic_force(plasma):
     acc = (np.asarray(v1[:, 0]) - z["v"][:, 0]) / 1e-3
     np.testing.assert_allclose(acc, np.asarray(dz["v"][:, 0]), rtol=0,
                                atol=1e-2 * np.max(np.abs(acc)))
+
+
+def test_the_run_system_in_ampere_form_is_the_flow_the_pic_push_discretises():
+    """The system the run integrates (the field in the state): J antisymmetric on random
+    vectors, G grad H = 0 (the collisions keep the energy), and J grad H the limit of the PIC
+    push, (Phi_dt(z) - z)/dt -> J grad H at first order (its error halves with dt); a sign
+    error in J's field coupling (negative control) keeps J antisymmetric but breaks the
+    limit."""
+    import jax
+
+    from metriplectic.vlasov.simulation import RECORD, _flows, run_system
+
+    x, v, w = load_landau(64, 0.5, 0.2)
+    grid = pic.Grid(4 * np.pi, 8)
+    mesh = col.entropy_mesh(4.0, 0.6, 0.0)
+    s = run_system(w, grid, 0.1, mesh)
+    E = pic.gauss_field(jnp.asarray(x), jnp.asarray(w), grid)
+    z = s.ravel({"x": jnp.asarray(x), "v": jnp.asarray(v), "E": E,
+                 "record": jnp.zeros(len(RECORD))})
+    rng = np.random.default_rng(0)
+    a, b = (jnp.asarray(rng.normal(size=s.dim)) for _ in range(2))
+    Ja, Jb = s.apply_J(z, a), s.apply_J(z, b)
+    assert abs(float(a @ Jb + b @ Ja)) < 1e-12 * float(jnp.abs(a) @ jnp.abs(Jb))
+    gH = s.grad_H(z)
+    GgH = s.apply_G(z, gH)
+    assert float(jnp.max(jnp.abs(GgH))) < 1e-12 * float(jnp.max(jnp.abs(s.apply_G(z, a))))
+    push = jax.jit(_flows(grid, 0.1, mesh, pic.segments_needed(5.0, 0.2, grid), 60, 1,
+                          "maxwell", None)[0])
+    f = s.unravel(s.apply_J(z, gH))
+    z0 = s.unravel(z)
+    errs, d = [], {}
+    for dt in (0.02, 0.01):
+        z1 = s.unravel(push(s, z, jnp.asarray(dt))[0])
+        d = {k: (np.asarray(z1[k]) - np.asarray(z0[k])) / dt for k in ("x", "v", "E")}
+        d["x"] = (np.mod(d["x"] * dt + 2 * np.pi, 4 * np.pi) - 2 * np.pi) / dt  # periodic x
+        errs.append(max(np.abs(d[k] - np.asarray(f[k])).max() / np.abs(np.asarray(f[k])).max()
+                        for k in d))
+    assert errs[1] < 0.6 * errs[0] and errs[1] < 0.05, errs
+    # negative control: the field's pull on the particles (all of dv_x/dt) with the wrong sign
+    bad = -np.asarray(f["v"])[:, 0]
+    assert np.abs(d["v"][:, 0] - bad).max() > 10 * errs[1] * np.abs(bad).max()

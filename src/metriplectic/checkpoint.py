@@ -36,7 +36,7 @@ _SEGMENTS = 16
 #: Counters that add up over segments; the others take the largest value or the last one.
 _SUMMED = ("steps", "accepted_steps", "rejected_steps", "rhs_evaluations", "newton_iterations",
            "jacobian_evaluations", "newton_stagnated_steps", "iterations", "krylov_iterations",
-           "stagnated_steps")
+           "stagnated_steps", "solve_wall_s", "solve_cpu_s")
 _MAXED = ("newton_iterations_max", "newton_residual_max", "iterations_max", "residual_max",
           "krylov_iterations_max")
 

@@ -553,6 +553,7 @@ def _integrate_diffrax(
         out_stats["rhs_evaluations_note"] = "not reported by diffrax for implicit solvers"
     if event is not None and z_end is not None:
         out_stats["z_final"] = z_end.tolist()
+    out_stats.update(solved.timing or {})
     return _trajectory(system, info.name, times, series, out_stats, solved.z_end)
 
 
@@ -742,6 +743,7 @@ def _integrate_dg(
     stats = {k: (np.asarray(v).tolist() if not isinstance(v, (int, float)) else v)
              for k, v in dict(run.stats).items()}
     stats["dt"] = dt_exact
+    stats.update(solved.timing or {})  # the compiled program's run, without compiling it
     if event is not None:
         stats["t_final"] = solved.t_final.tolist()
         if z_end is not None:

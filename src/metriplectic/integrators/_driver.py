@@ -21,6 +21,7 @@ that no module imports one that imports it back.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -125,6 +126,9 @@ class _Solved(NamedTuple):
     dg: dict[str, np.ndarray] | None
     #: the state at the end of the solve (at t1, or at an event), for a run that saves no states
     z_end: np.ndarray | None = None
+    #: the compiled program's run alone, without tracing or compiling: ``solve_wall_s``,
+    #: ``solve_cpu_s`` (processor time, all threads)
+    timing: dict[str, float] | None = None
 
 
 def _build_solver(plan: _Plan, dyn: tuple, **saving: Any) -> tuple[Any, Any, Any]:
@@ -362,7 +366,11 @@ def _solve(system: MetriplecticSystem, z0: np.ndarray, ts: np.ndarray, plan: _Pl
     static_leaves, static_def = jax.tree_util.tree_flatten(static)
     local_key = (static_def, tuple(static_leaves), treedef, plan)
     name = "diffrax-solve" if plan.kind == "diffrax" else "dg-solve"
-    out = [np.asarray(a) for a in _cache.compiled(name, build, args, key, local_key)(*args)]
+    program = _cache.compiled(name, build, args, key, local_key)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    out = [np.asarray(a) for a in program(*args)]
+    timing = {"solve_wall_s": time.perf_counter() - wall0,
+              "solve_cpu_s": time.process_time() - cpu0}
     z_end = None
     if not plan.save_states:
         z_end, out = out[-1], out[:-1]
@@ -382,4 +390,5 @@ def _solve(system: MetriplecticSystem, z0: np.ndarray, ts: np.ndarray, plan: _Pl
     obs = {name_: rest[i] for i, (name_, _) in enumerate(plan.observables)}
     rest = rest[len(plan.observables):]
     dg = dict(zip(_DG_COUNTERS, rest)) if plan.kind == "discrete-gradient" else None
-    return _Solved(ts_out, failed, steps, accepted, rejected, t_final, z, H, S, obs, dg, z_end)
+    return _Solved(ts_out, failed, steps, accepted, rejected, t_final, z, H, S, obs, dg, z_end,
+                   timing)

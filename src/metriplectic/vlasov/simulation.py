@@ -15,7 +15,6 @@ self-force from the particle forces, see :mod:`.pic`).
 
 from __future__ import annotations
 
-import contextlib
 import json
 import time
 from pathlib import Path
@@ -327,26 +326,24 @@ def run(x, v, w, *, length: float, cells: int, collisions: float, dt: float, ste
     if finished is not None:
         traj, wall, cpu = finished
     else:
-        t1, c1 = time.perf_counter(), time.process_time()
-        with _compile_time() as spent:
-            if path is None and segment == steps:
-                traj = integrate(system, z0, steps * dt, method=method, dt=dt, n_save=steps,
-                                 observables=obs, save_states=False)
-            else:
-                from ..checkpoint import integrate_checkpointed
+        t1 = time.perf_counter()
+        if path is None and segment == steps:
+            traj = integrate(system, z0, steps * dt, method=method, dt=dt, n_save=steps,
+                             observables=obs, save_states=False)
+        else:
+            from ..checkpoint import integrate_checkpointed
 
-                if path is None:
-                    raise ValueError("segment: segments are the checkpoints of a run; give "
-                                     "checkpoint= or leave segment unset")
-                traj = integrate_checkpointed(
-                    system, z0, steps * dt, out=path, resume=resume, method=method, dt=dt,
-                    n_save=steps, segment_saves=segment, observables=obs, save_states=False,
-                    command="vlasov", record=record)
-        compile_s = spent[0]
-        # the run without its compilation (XLA compiles on the calling thread: its wall time
-        # is its processor time); tracing and the driver's host work stay in
-        wall = time.perf_counter() - t1 - compile_s
-        cpu = max(time.process_time() - c1 - compile_s, 0.0)
+            if path is None:
+                raise ValueError("segment: segments are the checkpoints of a run; give "
+                                 "checkpoint= or leave segment unset")
+            traj = integrate_checkpointed(
+                system, z0, steps * dt, out=path, resume=resume, method=method, dt=dt,
+                n_save=steps, segment_saves=segment, observables=obs, save_states=False,
+                command="vlasov", record=record)
+        # the compiled program's runs alone (all segments, those before a resume included);
+        # the rest of the call is tracing, compiling (or loading) and the driver's host work
+        wall, cpu = float(traj.stats["solve_wall_s"]), float(traj.stats["solve_cpu_s"])
+        compile_s = max(time.perf_counter() - t1 - wall, 0.0)
     out = VlasovRun.from_trajectory(traj, system, wall_s=wall, compile_s=compile_s, cpu_s=cpu,
                                     mesh=mesh, grid=grid)
     out["t"] = dt * np.arange(steps + 1)
@@ -398,28 +395,6 @@ def _layout(N: int, M: int) -> Any:
 
     return StateLayout.from_args(fields={"x": (N,), "v": (N, 2), "E": (M,),
                                          "record": (len(RECORD),)})
-
-
-@contextlib.contextmanager
-def _compile_time() -> Any:
-    """``[seconds]`` that JAX spent lowering and compiling programs inside the block (its
-    compile events; tracing is left out, its events nest), filled in when the block ends."""
-    from jax import monitoring
-
-    events = {"/jax/core/compile/jaxpr_to_mlir_module_duration",
-              "/jax/core/compile/backend_compile_duration"}
-    spent, total = [0.0], [0.0]
-
-    def listen(event: str, duration: float, **_: Any) -> None:
-        if event in events:
-            total[0] += duration
-
-    monitoring.register_event_duration_secs_listener(listen)
-    try:
-        yield spent
-    finally:
-        monitoring.unregister_event_duration_listener(listen)
-        spent[0] = total[0]
 
 
 def landau_damping(k: float = VLASOV.k, alpha: float = VLASOV.alpha,
