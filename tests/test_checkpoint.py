@@ -81,6 +81,65 @@ def test_resume_refuses_a_checkpoint_of_another_run(tmp_path):
                                method="discrete-gradient", dt=0.01, n_save=20)
 
 
+def test_a_run_without_states_hands_back_its_end_state():
+    """``save_states=False`` keeps the state at the end (``z_final``), on a diffrax method
+    (the scheme's own saving: the checkpoint test below): the last state of the same run with
+    its states, to round-off (the two programs differ in their save function); the negative
+    control: the state one saved row before is not it."""
+    system = rigid_body()
+    kw = dict(method="dopri8", n_save=10, observables={"L2": lambda z: z @ z})
+    full = m.integrate(system, L0, 1.0, **kw)
+    bare = m.integrate(system, L0, 1.0, save_states=False, **kw)
+    assert bare.z is None and bare.z_final.shape == (3,)
+    atol = 4 * np.finfo(float).eps
+    np.testing.assert_allclose(bare.z_final, full.z[-1], rtol=0, atol=atol)
+    np.testing.assert_allclose(bare.observables["L2"], full.observables["L2"], rtol=0,
+                               atol=atol)
+    assert np.max(np.abs(bare.z_final - full.z[-2])) > 1e-3
+
+
+def test_an_observables_only_checkpoint_resumes_bit_for_bit(tmp_path):
+    """``integrate_checkpointed(save_states=False)``: the file holds the rows' observables, H
+    and S and the last state alone; killed and resumed, the run equals an uninterrupted one
+    bit for bit (rows and end state), a resume with another ``record`` entry is refused naming
+    it, and (negative control) a resume from a file whose last state was altered does not
+    reproduce the run."""
+    system = rigid_body()
+    kw = dict(method="discrete-gradient", dt=0.01, n_save=20, segment_saves=5,
+              observables={"L2": lambda z: z @ z, "L": lambda z: z}, save_states=False,
+              record={"option": 1})
+    whole = integrate_checkpointed(system, L0, 2.0, out=tmp_path / "whole.nc", **kw)
+    with_states = m.integrate(system, L0, 2.0, method="discrete-gradient", dt=0.01, n_save=20)
+    np.testing.assert_allclose(whole.observables["L"], with_states.z, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(whole.z_final, with_states.z[-1], rtol=0, atol=1e-14)
+    assert whole.z is None and np.max(np.abs(whole.z_final - with_states.z[-2])) > 1e-3
+    part = tmp_path / "part.nc"
+    with pytest.raises(_Killed):
+        integrate_checkpointed(system, L0, 2.0, out=part, integrate_fn=_dying_after(2), **kw)
+    with xr.open_dataset(part, engine="h5netcdf") as ds:
+        assert int(ds.attrs["complete"]) == 0 and ds.sizes["time"] == 11
+        assert "state" not in ds and ds["final_state"].shape == (3,)
+        assert ds["L"].shape == (11, 3)
+    with pytest.raises(CheckpointError, match="differs in: option"):
+        integrate_checkpointed(system, L0, 2.0, out=part, resume=True,
+                               **{**kw, "record": {"option": 2}})
+    bad = tmp_path / "bad.nc"
+    with xr.open_dataset(part, engine="h5netcdf") as ds:
+        altered = ds.load()
+    altered["final_state"] = altered["final_state"] * (1 + 1e-9)
+    altered.to_netcdf(bad, engine="h5netcdf")
+    resumed = integrate_checkpointed(system, L0, 2.0, out=part, resume=True, **kw)
+    for got, want in ((resumed.observables["L"], whole.observables["L"]),
+                      (resumed.energy, whole.energy), (resumed.entropy, whole.entropy),
+                      (resumed.z_final, whole.z_final), (resumed.t, whole.t)):
+        np.testing.assert_array_equal(got, want)  # bit for bit
+    assert resumed.z is None and resumed.stats["resumed_from_t"] == pytest.approx(1.0)
+    again = read_checkpoint(part)[0]  # a finished file reads back with its end state
+    np.testing.assert_array_equal(again.z_final, whole.z_final)
+    off = integrate_checkpointed(system, L0, 2.0, out=bad, resume=True, **kw)
+    assert np.max(np.abs(off.z_final - whole.z_final)) > 1e-12
+
+
 def test_sigkill_mid_run_then_resume(tmp_path, capsys):
     out = tmp_path / "run.nc"
     args = ["simulate", "rigid-body", "--method", "discrete-gradient", "--dt", "0.002",
@@ -112,21 +171,6 @@ def test_sigkill_mid_run_then_resume(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- metriplectic landau
-def _interrupt_after_checkpoints(monkeypatch, k):
-    """Make a run die right after its k-th checkpoint write (as a kill between two writes)."""
-    import metriplectic.checkpoint as ck
-
-    real, calls = ck.write_partial, {"n": 0}
-
-    def dying(*args, **kwargs):
-        real(*args, **kwargs)
-        calls["n"] += 1
-        if calls["n"] == k:
-            raise _Killed
-
-    monkeypatch.setattr(ck, "write_partial", dying)
-
-
 def _interrupt_after_writes(monkeypatch, k):
     """Make a run die right after its k-th atomic file write (a kill between two segments of
     :func:`metriplectic.checkpoint.integrate_checkpointed`)."""
@@ -218,11 +262,12 @@ def test_vlasov_cli_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, cap
     argv = ["vlasov", "landau-damping", "--particles", "1024", "--cells", "16", "--alpha", "0.1",
             "--t-end", "1.6", "--out", str(out)]  # the carry (x, v, E) is the same with collisions
     with monkeypatch.context() as mp_:
-        _interrupt_after_checkpoints(mp_, 3)  # 16 steps in segments of 1: killed at step 3
+        _interrupt_after_writes(mp_, 3)  # 16 steps in segments of 1: killed after a few
         with pytest.raises(_Killed):
             main(argv)
-    with xr.open_dataset(out, engine="h5netcdf") as ds:
-        assert int(ds.attrs["complete"]) == 0 and ds.sizes["step"] == 3
+    with xr.open_dataset(out, engine="h5netcdf") as ds:  # t = 0, some steps, the last state
+        assert int(ds.attrs["complete"]) == 0 and 2 <= ds.sizes["time"] < 17
+        assert ds["final_x"].shape == (1024,) and "x" not in ds
     assert main([*argv, "--resume"]) == 0
     fresh = tmp_path / "fresh.nc"
     assert main([*argv[:-1], str(fresh)]) == 0
@@ -233,6 +278,12 @@ def test_vlasov_cli_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, cap
         for name in ("energy", "entropy", "momentum", "mode1_abs", "state_v", "state_x"):
             np.testing.assert_array_equal(a[name].values, b[name].values)  # bit for bit
         np.testing.assert_array_equal(a.attrs["fit_gamma"], b.attrs["fit_gamma"])  # NaN: no fit
+        kept = {k: a[k].values for k in a.data_vars}
+    assert main([*argv, "--resume"]) == 0  # finished: read back, not rerun, the file the same
+    assert "already complete" in capsys.readouterr().err
+    with xr.open_dataset(out, engine="h5netcdf") as a:
+        for name, value in kept.items():
+            np.testing.assert_array_equal(a[name].values, value, err_msg=name)
     for bad, needle in (([*argv[:-2], "--resume"], "--resume: needs --out"),
                         ([*argv[:-2], "--out", ""], "--out"),
                         ([*argv[:-3], "1.2", "--out", str(out), "--resume"], "differs in: steps")):

@@ -108,15 +108,23 @@ def test_cli_name_and_coordinates_give_the_same_run(capsys):
     assert cli.main(["simulate", "rigid-body", "--coordinates", "euler", *tail]) == 0
     by_coordinates = json.loads(capsys.readouterr().out)
     assert cli.main(["simulate", "rigid-body-euler", *tail]) == 0
-    by_name = json.loads(capsys.readouterr().out)
-    assert by_name == by_coordinates
+    by_name = _untimed(json.loads(capsys.readouterr().out))
+    assert by_name == _untimed(by_coordinates)
     assert by_name["system"] == "rigid-body-euler" and by_name["gain"] == 0.1
     D = np.asarray(rbe.euler_D(jnp.asarray([1.2, 0.3, -0.4])))
     np.testing.assert_allclose(by_name["p"][0], D.T @ [1.0, 0.1, 0.1], rtol=1e-14)
     # --set reaches every declared parameter, the angles included
     assert cli.main(["simulate", "rigid-body-euler", "--set", "chi0=1.2,0.3,-0.4",
                      *tail[4:]]) == 0
-    assert json.loads(capsys.readouterr().out) == by_name
+    assert _untimed(json.loads(capsys.readouterr().out)) == by_name
+
+
+def _untimed(run: dict) -> dict:
+    """The run's JSON without how long its compiled program ran (``stats``' wall and processor
+    seconds), which is no property of the run."""
+    for key in ("solve_wall_s", "solve_cpu_s"):
+        assert run["stats"].pop(key) >= 0
+    return run
 
 
 def test_cli_chart_edge_is_one_line_naming_the_time(capsys):
