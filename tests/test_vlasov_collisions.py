@@ -220,15 +220,22 @@ def test_extrapolated_entropy_removes_the_smoothing_bias():
         col.ExtrapolatedMesh.covering(4.0, 0.6, 0.5)
 
 
-def test_extrapolated_collision_step_conserves_and_raises_its_entropy():
-    """The discrete gradient of the extrapolated entropy (one coefficient negative): energy and
-    every cell's momentum to round-off, and the extrapolated entropy rises."""
+def _anisotropic_cells():
+    """1200 anisotropic particles (T 1.6 / 0.4) dealt round-robin into 3 cells of width 1, and
+    the two-mesh (0.5 / 0.8) extrapolated entropy mesh covering them."""
     n, cells, dx = 1200, 3, 1.0
     _, v, _ = load_anisotropic(n, 1.0, 1.6, 0.4)
     v = jnp.asarray(v)
     w = jnp.full(n, cells * dx / n)
     cell = jnp.asarray(np.arange(n) % cells, jnp.int32)
     mesh = col.entropy_mesh(float(jnp.max(jnp.abs(v))), 0.5, 0.8)
+    return n, cells, dx, v, w, cell, mesh
+
+
+def test_extrapolated_collision_step_conserves_and_raises_its_entropy():
+    """The discrete gradient of the extrapolated entropy (one coefficient negative): energy and
+    every cell's momentum to round-off, and the extrapolated entropy rises."""
+    n, cells, dx, v, w, cell, mesh = _anisotropic_cells()
     assert isinstance(mesh, col.ExtrapolatedMesh)
     v1, info = col.collision_step(v, w, cell, 0.1, 0.1, cells, dx, mesh,
                                   solver=col.collision_solver(memory=6, maxit=200))
@@ -344,12 +351,7 @@ def test_default_state_tolerance_keeps_energy_and_entropy_exact():
     round-off."""
     from metriplectic.kinetic_defaults import VLASOV
 
-    n, cells, dx = 1200, 3, 1.0
-    _, v, _ = load_anisotropic(n, 1.0, 1.6, 0.4)
-    v = jnp.asarray(v)
-    w = jnp.full(n, cells * dx / n)
-    cell = jnp.asarray(np.arange(n) % cells, jnp.int32)
-    mesh = col.entropy_mesh(float(jnp.max(jnp.abs(v))), 0.5, 0.8)
+    n, cells, dx, v, w, cell, mesh = _anisotropic_cells()
 
     def step(solver):
         return col.collision_step(v, w, cell, 0.1, 0.1, cells, dx, mesh, solver=solver)
